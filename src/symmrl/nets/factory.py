@@ -1,0 +1,182 @@
+"""The actor-critic factory: networks as values, so PPO never knows which variant it trains.
+
+``make_actor_critic(kind, symmetry, ...)`` returns an `ActorCritic` holding two flax
+modules and the three functions PPO calls (`init`, `actor_apply`, `critic_apply`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from symmrl.nets.equivariant import (
+    EquivariantMLP,
+    InvariantMLP,
+    equivariant_counts,
+    export_dense,
+)
+from symmrl.nets.mlp import MLP
+from symmrl.nets.policy import EquivariantPolicy, MLPPolicy
+from symmrl.symmetry import MDPSymmetry
+
+__all__ = ["KINDS", "ActorCritic", "make_actor_critic", "param_counts", "count_params"]
+
+KINDS = ("equivariant", "mlp")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ActorCritic:
+    """A policy and a value network, as modules plus pure apply functions.
+
+    Attributes:
+      kind: ``"mlp"`` or ``"equivariant"``.
+      actor: ``obs [..., O] -> (mean [..., A], log_std [A])``.
+      critic: ``critic_obs [..., C] -> value`` (``[..., 1]`` for "mlp", ``[...]`` else).
+      symmetry: the env's `MDPSymmetry` (sizes; reps for "equivariant").
+      actor_hidden, critic_hidden, activation, init_std: as given to the factory.
+    """
+
+    kind: str
+    actor: nn.Module
+    critic: nn.Module
+    symmetry: MDPSymmetry
+    actor_hidden: tuple[int, ...]
+    critic_hidden: tuple[int, ...]
+    activation: str | Callable
+    init_std: float
+
+    @property
+    def obs_size(self) -> int:
+        return self.symmetry.obs.size
+
+    @property
+    def critic_obs_size(self) -> int:
+        return self.symmetry.critic_obs.size
+
+    @property
+    def action_size(self) -> int:
+        return self.symmetry.action.size
+
+    def init(self, key: jax.Array) -> dict[str, Any]:
+        """Returns ``{"actor": variables, "critic": variables}``."""
+        ka, kc = jax.random.split(key)
+        return {
+            "actor": self.actor.init(ka, jnp.zeros((1, self.obs_size), jnp.float32)),
+            "critic": self.critic.init(kc, jnp.zeros((1, self.critic_obs_size), jnp.float32)),
+        }
+
+    def actor_apply(self, params: Any, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """``obs [..., O] -> (mean [..., A], log_std [A])``."""
+        return self.actor.apply(params, obs)
+
+    def critic_apply(self, params: Any, critic_obs: jax.Array) -> jax.Array:
+        """``critic_obs [..., C] -> value [...]``."""
+        v = self.critic.apply(params, critic_obs)
+        return v[..., 0] if self.kind == "mlp" else v
+
+    def export_dense(self, params: dict[str, Any]) -> tuple[ActorCritic, dict[str, Any]]:
+        """Bakes equivariant weights into the "mlp" variant of the same widths.
+
+        Returns:
+          ``(dense_ac, dense_params)``: ``dense_ac`` is ``make_actor_critic("mlp", ...)``
+          with the same arguments, and its apply functions on ``dense_params`` equal this
+          net's on ``params`` (float rounding aside), at dense-MLP cost. For an "mlp"
+          ActorCritic, returns ``(self, params)``.
+        """
+        dense_ac = make_actor_critic(
+            "mlp", self.symmetry, self.actor_hidden, self.critic_hidden,
+            self.activation, self.init_std,
+        )
+        if self.kind == "mlp":
+            return self, params
+        _, mean_vars = export_dense(
+            self.actor.mean_module(), {"params": params["actor"]["params"]["mean"]}
+        )
+        orbit, _ = self.actor.action_orbits()
+        log_std = jnp.asarray(np.asarray(params["actor"]["params"]["log_std_free"])[orbit])
+        _, critic_vars = export_dense(self.critic, params["critic"])
+        actor_vars = {"params": {"mean": mean_vars["params"], "log_std": log_std}}
+        return dense_ac, {"actor": actor_vars, "critic": critic_vars}
+
+
+def make_actor_critic(
+    kind: str,
+    symmetry: MDPSymmetry,
+    actor_hidden: Sequence[int],
+    critic_hidden: Sequence[int],
+    activation: str | Callable = "elu",
+    init_std: float = 1.0,
+) -> ActorCritic:
+    """Builds the actor-critic of one kind for an env's symmetry.
+
+    Args:
+      kind: ``"mlp"`` (dense nets, free log-std) or ``"equivariant"`` (EquivariantPolicy on
+        ``symmetry.obs → symmetry.action`` with orbit-tied log-std, InvariantMLP critic on
+        ``symmetry.critic_obs``; hidden widths must be multiples of |G|).
+      symmetry: the env's `MDPSymmetry`.
+      actor_hidden, critic_hidden: hidden widths, e.g. ``(512, 256, 128)``.
+      activation: a pointwise activation name (see `symmrl.nets.ACTIVATIONS`) or callable.
+      init_std: the initial action std.
+
+    Raises:
+      ValueError: for an unknown ``kind`` or (equivariant) a width not a multiple of |G|.
+    """
+    actor_hidden, critic_hidden = tuple(actor_hidden), tuple(critic_hidden)
+    if kind == "mlp":
+        actor = MLPPolicy(actor_hidden, symmetry.action.size, activation, init_std)
+        critic = MLP(critic_hidden, 1, activation)
+    elif kind == "equivariant":
+        actor = EquivariantPolicy(
+            symmetry.obs, symmetry.action, actor_hidden, activation, init_std
+        )
+        critic = InvariantMLP(symmetry.critic_obs, critic_hidden, activation)
+        actor.mean_module().reps()  # fail now, not at init, on a bad width
+        critic.reps()
+    else:
+        raise ValueError(f"unknown network kind {kind!r}; choose one of: {', '.join(KINDS)}")
+    return ActorCritic(
+        kind, actor, critic, symmetry, actor_hidden, critic_hidden, activation, init_std
+    )
+
+
+def count_params(tree: Any) -> int:
+    """The number of scalars in a pytree of arrays."""
+    return int(sum(np.size(x) for x in jax.tree_util.tree_leaves(tree)))
+
+
+def param_counts(net: Any, in_size: int | None = None) -> tuple[int, int]:
+    """``(free, dense)`` parameter counts: trained scalars vs those of the dense equivalent.
+
+    Args:
+      net: an `EquivariantMLP`, `InvariantMLP`, `EquivariantPolicy`, `MLP`, `MLPPolicy`
+        or `ActorCritic` (policies include their log-std: per orbit vs per action).
+      in_size: the input width, needed only for a bare `MLP` / `MLPPolicy`.
+
+    Raises:
+      TypeError: for another object; ValueError: if ``in_size`` is needed and missing.
+    """
+    if isinstance(net, ActorCritic):
+        a = param_counts(net.actor, net.obs_size)
+        c = param_counts(net.critic, net.critic_obs_size)
+        return a[0] + c[0], a[1] + c[1]
+    if isinstance(net, (EquivariantMLP, InvariantMLP)):
+        return equivariant_counts(net)
+    if isinstance(net, EquivariantPolicy):
+        free, dense = equivariant_counts(net.mean_module())
+        _, n_orbits = net.action_orbits()
+        return free + n_orbits, dense + len(net.action_orbits()[0])
+    if isinstance(net, (MLP, MLPPolicy)):
+        if in_size is None:
+            raise ValueError(f"param_counts of a {type(net).__name__} needs in_size")
+        out = net.out_size if isinstance(net, MLP) else net.action_size
+        widths = (in_size, *tuple(net.hidden), out)
+        n = sum(a * b + b for a, b in zip(widths[:-1], widths[1:], strict=True))
+        n += out if isinstance(net, MLPPolicy) else 0
+        return n, n
+    raise TypeError(f"param_counts does not know {type(net).__name__}")
