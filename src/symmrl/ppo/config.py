@@ -1,0 +1,245 @@
+"""Typed PPO and training configuration: frozen dataclasses whose field docs become ``--help``.
+
+`PPOConfig` holds the algorithm's hyperparameters (the reference values of spec §5 for
+stand turning are the defaults); `TrainConfig` adds the run: task, variant, budget,
+seeds, output. `Variant` names the three methods of the paper, and `VARIANTS` maps each
+to the two switches of the one algorithm (which networks; whether minibatches are
+augmented with their mirror images).
+
+YAML presets (``configs/*.yaml``) are partial overrides: `from_dict` builds a config from
+nested dicts and rejects unknown keys, naming the allowed ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Any, Literal, NamedTuple
+
+Variant = Literal["ppo", "aug", "eqic"]
+LRSchedule = Literal["fixed", "adaptive"]
+Activation = Literal["elu", "relu", "tanh", "silu"]
+PermutationMode = Literal["update", "epoch"]
+
+
+class VariantSpec(NamedTuple):
+    """The two switches that make a variant: network kind and minibatch augmentation."""
+
+    nets: str
+    augment: bool
+
+
+VARIANTS: dict[str, VariantSpec] = {
+    "ppo": VariantSpec(nets="mlp", augment=False),
+    "aug": VariantSpec(nets="mlp", augment=True),
+    "eqic": VariantSpec(nets="equivariant", augment=False),
+}
+
+
+def variant_spec(variant: str) -> VariantSpec:
+    """Looks a variant up, with an error that names the allowed ones."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; choose one of: {', '.join(VARIANTS)}")
+    return VARIANTS[variant]
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters (defaults: the reference stand-turning values, spec §5)."""
+
+    num_envs: int = 8192
+    """Parallel environments per seed."""
+    num_steps: int = 24
+    """Rollout length T per env and update."""
+    num_epochs: int = 5
+    """Passes over the rollout buffer per update."""
+    num_minibatches: int = 4
+    """Minibatches per epoch; num_envs * num_steps must be divisible by it."""
+    permutation: PermutationMode = "update"
+    """Shuffle once per update and reuse it in every epoch (reference), or once per epoch."""
+    learning_rate: float = 1e-4
+    """Adam step size (initial value when the schedule is adaptive)."""
+    lr_schedule: LRSchedule = "fixed"
+    """'fixed' (reference) or 'adaptive' (rsl_rl's KL rule: /1.5 or x1.5 per minibatch)."""
+    desired_kl: float = 0.005
+    """Target KL for the adaptive schedule (unused when fixed)."""
+    clip_eps: float = 0.2
+    """PPO ratio clip, also used for the clipped value loss."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    value_coef: float = 1.0
+    """Weight of the value loss."""
+    clip_value_loss: bool = True
+    """Use the clipped value loss max((V-R)^2, (V_old + clip(V-V_old) - R)^2)."""
+    entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    max_grad_global_norm: float = 1.0
+    """Clip the gradient to this global L2 norm (over all parameters together)."""
+    adam_eps: float = 1e-8
+    """Adam epsilon."""
+    actor_hidden: tuple[int, ...] = (512, 256, 128)
+    """Actor hidden layer widths."""
+    critic_hidden: tuple[int, ...] = (512, 256, 128)
+    """Critic hidden layer widths."""
+    activation: Activation = "elu"
+    """Hidden activation."""
+    init_std: float = 1.0
+    """Initial policy standard deviation (state independent)."""
+    obs_clip: float = 10.0
+    """Clip normalised observations to +-obs_clip."""
+
+    def __post_init__(self):
+        for name in ("num_envs", "num_steps", "num_epochs", "num_minibatches"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        batch = self.num_envs * self.num_steps
+        if batch % self.num_minibatches:
+            raise ValueError(
+                f"num_envs * num_steps = {self.num_envs} * {self.num_steps} = {batch} is not "
+                f"divisible by num_minibatches = {self.num_minibatches}"
+            )
+        for name in ("learning_rate", "desired_kl", "max_grad_global_norm", "init_std",
+                     "obs_clip", "adam_eps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("clip_eps", "value_coef", "entropy_coef"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        for name in ("actor_hidden", "critic_hidden"):
+            h = tuple(getattr(self, name))
+            if not h or any((not isinstance(w, int)) or w < 1 for w in h):
+                raise ValueError(f"{name} must be a non-empty list of positive ints, got {h}")
+            object.__setattr__(self, name, h)
+        _check_choice("lr_schedule", self.lr_schedule, LRSchedule)
+        _check_choice("activation", self.activation, Activation)
+        _check_choice("permutation", self.permutation, PermutationMode)
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.batch_size // self.num_minibatches
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run: task, variant, budget, seeds, output and the PPO settings."""
+
+    task: str = "stand_turn"
+    """Registered task name (see --help for the list)."""
+    variant: Variant = "eqic"
+    """ppo: MLP actor-critic; aug: MLPs + mirrored minibatches; eqic: equivariant actor, invariant critic."""
+    total_steps: int = 8192 * 24 * 30000
+    """Environment steps per seed (rounded down to whole updates)."""
+    seed: int = 13
+    """Base random seed; seed i of --seeds uses seed + i."""
+    seeds: int = 1
+    """Independent seeds trained together (vmap over the whole train state)."""
+    updates_per_call: int = 10
+    """PPO updates per jitted host call (lax.scan); logging happens between calls."""
+    checkpoint_every: int = 500
+    """Save a checkpoint every this many updates (and always at the end); 0: only at the end."""
+    keep_checkpoints: int = 3
+    """How many recent checkpoints to keep."""
+    out: str = "runs"
+    """Parent directory of run directories."""
+    name: str = ""
+    """Run directory name under --out (default: <task>-<variant>-s<seed>-<time>)."""
+    progress: bool = True
+    """Show a progress bar."""
+    ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)
+    """PPO hyperparameters."""
+    env: tuple[tuple[str, Any], ...] = ()
+    """Task overrides passed to symmrl.envs.make (YAML 'env:' section)."""
+
+    def __post_init__(self):
+        _check_choice("variant", self.variant, Variant)
+        for name in ("total_steps", "seeds", "updates_per_call", "keep_checkpoints"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if self.checkpoint_every < 0:
+            raise ValueError(f"checkpoint_every must be >= 0, got {self.checkpoint_every}")
+        if isinstance(self.env, dict):
+            object.__setattr__(self, "env", tuple(sorted(self.env.items())))
+        if self.total_steps < self.ppo.batch_size:
+            raise ValueError(
+                f"total_steps = {self.total_steps} is less than one update "
+                f"(num_envs * num_steps = {self.ppo.batch_size})"
+            )
+
+    @property
+    def env_overrides(self) -> dict[str, Any]:
+        return dict(self.env)
+
+    @property
+    def num_updates(self) -> int:
+        return self.total_steps // self.ppo.batch_size
+
+
+def _check_choice(name: str, value: Any, literal: Any) -> None:
+    allowed = typing.get_args(literal)
+    if value not in allowed:
+        raise ValueError(f"unknown {name} {value!r}; choose one of: {', '.join(map(str, allowed))}")
+
+
+# --------------------------------------------------------------------------- dict / YAML
+
+
+def from_dict(cls: type, data: dict[str, Any], base: Any = None, where: str = "config") -> Any:
+    """Builds ``cls`` from a (nested, partial) dict on top of ``base`` (default: defaults).
+
+    Raises:
+      ValueError: on an unknown key, naming the allowed ones.
+    """
+    base = cls() if base is None else base
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ValueError(
+            f"unknown key(s) {unknown} in {where}; allowed: {', '.join(sorted(fields))}"
+        )
+    changes = {}
+    for k, v in data.items():
+        cur = getattr(base, k)
+        if dataclasses.is_dataclass(cur):
+            changes[k] = from_dict(type(cur), v, cur, f"{where}.{k}")
+        elif k == "env":
+            if not isinstance(v, dict):
+                raise ValueError(f"{where}.env must be a mapping of task overrides")
+            changes[k] = tuple(sorted({**dict(cur), **v}.items()))
+        elif isinstance(cur, tuple) and isinstance(v, list):
+            changes[k] = tuple(v)
+        else:
+            changes[k] = v
+    return dataclasses.replace(base, **changes)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """The inverse of `from_dict` (plain types, for YAML)."""
+    out = {}
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = to_dict(v)
+        elif f.name == "env":
+            out[f.name] = {k: _plain(x) for k, x in v}
+        else:
+            out[f.name] = _plain(v)
+    return out
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v

@@ -1,0 +1,91 @@
+"""PPO loss on a fixed batch against a hand computation (symmrl.ppo.losses)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from symmrl.ppo.losses import (
+    Batch, GroupArrays, LossCoefs, adapt_learning_rate, augmented_loss, mirror_inputs,
+    ppo_loss,
+)
+from symmrl.symmetry import MDPSymmetry, SignedPerm
+
+LOG2PI = math.log(2 * math.pi)
+
+
+def policy(p, obs):
+    return obs @ p["w"], p["log_std"]
+
+
+def value(p, cobs):
+    return cobs @ p["v"]
+
+
+PARAMS = {"w": jnp.array([[0.5]]), "log_std": jnp.zeros(1), "v": jnp.array([1.0])}
+
+
+def _batch(old_mean=None):
+    obs = jnp.array([[1.0], [2.0]])
+    action = jnp.array([[0.5], [0.0]])
+    logp = jnp.array([-0.5 * LOG2PI, -0.5 - 0.5 * LOG2PI])  # under PARAMS, hand computed
+    old_logp = logp - jnp.log(jnp.array([1.5, 0.9]))  # ratios 1.5 (clipped) and 0.9
+    mean = jnp.array([[0.5], [1.0]]) if old_mean is None else old_mean
+    return Batch(obs=obs, critic_obs=obs, action=action, old_log_prob=old_logp,
+                 old_value=jnp.array([0.5, 2.1]), old_mean=mean, old_log_std=jnp.zeros((2, 1)),
+                 advantage=jnp.array([1.0, -2.0]), returns=jnp.array([2.0, 1.0]))
+
+
+def test_loss_hand_computed():
+    loss, aux = ppo_loss(PARAMS, _batch(), policy, value, LossCoefs(0.2, 1.0, 0.01, True))
+    # surrogate: max(-1*1.5, -1*1.2) = -1.2 and max(2*0.9, 2*0.9) = 1.8 -> mean 0.3
+    # values V = 1, 2; clipped 0.5 + 0.2 = 0.7 and 2.1 - 0.1 = 2.0;
+    # losses max(1, 1.69) = 1.69 and max(1, 1) = 1 -> mean 1.345
+    entropy = 0.5 + 0.5 * LOG2PI
+    np.testing.assert_allclose(aux["loss/surrogate"], 0.3, rtol=1e-6)
+    np.testing.assert_allclose(aux["loss/value"], 1.345, rtol=1e-6)
+    np.testing.assert_allclose(aux["loss/entropy"], entropy, rtol=1e-6)
+    np.testing.assert_allclose(aux["loss/clip_fraction"], 0.5)
+    np.testing.assert_allclose(aux["loss/approx_kl"], 0.0, atol=1e-7)
+    np.testing.assert_allclose(loss, 0.3 + 1.345 - 0.01 * entropy, rtol=1e-6)
+
+
+def test_unclipped_value_loss_and_kl():
+    b = _batch(old_mean=jnp.array([[0.0], [1.0]]))
+    _, aux = ppo_loss(PARAMS, b, policy, value, LossCoefs(0.2, 1.0, 0.01, False))
+    np.testing.assert_allclose(aux["loss/value"], 1.0, rtol=1e-6)  # (1-2)^2, (2-1)^2
+    np.testing.assert_allclose(aux["loss/approx_kl"], 0.0625, rtol=1e-6)  # 0.5*0.5^2 / 2
+
+
+def test_gradient_of_surrogate_only_flows_through_unclipped():
+    # d surrogate / d w: sample 1 is clipped (zero grad); sample 2: -A * r * dlogp/dw / 2
+    # with dlogp/dw = (a - mean) * obs = (0 - 1) * 2 = -2 -> -(-2) * 0.9 * (-2) / 2 = -1.8
+    coefs = LossCoefs(0.2, 0.0, 0.0, True)
+    g = jax.grad(lambda p: ppo_loss(p, _batch(), policy, value, coefs)[0])(PARAMS)
+    np.testing.assert_allclose(g["w"][0, 0], -1.8, rtol=1e-6)
+
+
+def test_augmented_with_identity_only_is_plain():
+    b = _batch()
+    coefs = LossCoefs()
+    one = jax.tree.map(lambda x: x[None], b)
+    np.testing.assert_allclose(augmented_loss(PARAMS, one, policy, value, coefs)[0],
+                               ppo_loss(PARAMS, b, policy, value, coefs)[0], rtol=1e-7)
+
+
+def test_mirror_inputs():
+    m = SignedPerm([1, 0], [-1, -1])
+    sym = MDPSymmetry(m, m, SignedPerm([0], [-1]))
+    ga = GroupArrays.from_symmetry(sym)
+    o, c, a = mirror_inputs(ga, jnp.array([[1.0, 2.0]]), jnp.array([[3.0, 4.0]]), jnp.array([[5.0]]))
+    np.testing.assert_array_equal(o, [[[1.0, 2.0]], [[-2.0, -1.0]]])
+    np.testing.assert_array_equal(c, [[[3.0, 4.0]], [[-4.0, -3.0]]])
+    np.testing.assert_array_equal(a, [[[5.0]], [[-5.0]]])
+
+
+def test_adaptive_lr():
+    np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-3), 0.02, 0.005), 1e-3 / 1.5)
+    np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-3), 0.001, 0.005), 1.5e-3)
+    np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-3), 0.005, 0.005), 1e-3)
+    np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-5), 1.0, 0.005), 1e-5)
