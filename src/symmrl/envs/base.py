@@ -13,7 +13,7 @@ from typing import Any
 import jax
 from flax import struct
 
-from symmrl.symmetry import MDPSymmetry
+from symmrl.symmetry import MDPSymmetry, ObsSpec
 
 
 @struct.dataclass
@@ -75,3 +75,53 @@ class Env(abc.ABC):
     def mirror_state(self, state: State) -> State:
         """The mirror image of a whole state (obs of it is ρ(obs)). Optional."""
         raise NotImplementedError(f"{type(self).__name__} does not implement mirror_state")
+
+    # ------------------------------------------------------------------ optional parts
+    # Wrappers read these; the defaults make a plain env work unchanged.
+
+    @property
+    def obs_spec(self) -> ObsSpec | None:
+        """Layout of one actor frame (``obs``), as named terms; None if undeclared.
+
+        Needed by `ObsHistory`, which stacks frames and derives the wrapped symmetry.
+        """
+        return None
+
+    @property
+    def critic_extras_spec(self) -> ObsSpec | None:
+        """Layout of the privileged extras: ``critic_obs = concat(obs, extras)``.
+
+        None if undeclared. An empty extras part is ``ObsSpec(())``.
+        """
+        return None
+
+    @property
+    def history_length(self) -> int:
+        """Frames the vector env stacks into ``obs`` (1: no history wrapper)."""
+        return 1
+
+    #: ``info`` entries that survive auto-reset (see `carry_over`): per-env domain-
+    #: randomization parameters drawn once at creation ("dr") and replicated shared
+    #: state such as curricula ("shared"). Override to change; missing keys are skipped.
+    persistent_info: tuple[str, ...] = ("dr", "shared")
+
+    def carry_over(self, old: State, new: State) -> State:
+        """Copies what must persist from a finished episode's state into its reset state.
+
+        Called unbatched by the auto-reset wrapper for every env every step (the result is
+        selected with ``where`` only where the episode ended), so keep it cheap and pure.
+        The default copies ``info[k]`` for ``k in persistent_info``; override for more.
+        """
+        keep = {k: old.info[k] for k in self.persistent_info if k in old.info}
+        if not keep:
+            return new
+        return new.replace(info={**new.info, **keep})
+
+    def update_shared(self, state: State) -> State:
+        """Hook on the *batched* state (leaves ``[B, ...]``), called after each vector step.
+
+        Tasks with global curricula update the replicated entries (conventionally
+        ``info["shared"]``) from batch means here, keeping every leaf ``[B, ...]`` (see
+        `symmrl.envs.wrappers.replicated_mean`). The default does nothing.
+        """
+        return state
