@@ -1,0 +1,242 @@
+"""The PPO update as one pure, jitted function, and `lax.scan`s of it.
+
+`Trainer` binds the static parts (env, networks, optimiser, symmetry arrays, config)
+and exposes pure functions of the `TrainState`:
+
+* `Trainer.init(key) -> TrainState`;
+* `Trainer.update(state, key) -> (state, metrics)`: rollout of T steps over N envs, GAE,
+  advantage normalisation over the whole buffer, then ``num_epochs`` × ``num_minibatches``
+  gradient steps; for the ``aug`` variant every minibatch is expanded to all its group
+  images (a ``vmap`` over group elements, see `symmrl.ppo.losses`); finally the
+  normalisers absorb the rollout's observations;
+* `Trainer.runner(k, seeds)`: a jitted, buffer-donating `lax.scan` of ``k`` updates, vmapped
+  over seeds when ``seeds > 1``.
+
+Normalisation: the rollout and the update both use the statistics from before the
+rollout (so the first epoch's ratio is exactly 1); the statistics are then updated with
+the rollout's observations and act from the next rollout on.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from symmrl.nets import make_actor_critic
+from symmrl.normalize import init_stats, normalize, update_stats
+from symmrl.ppo.config import PPOConfig, variant_spec
+from symmrl.ppo.gae import gae, normalize_advantages
+from symmrl.ppo.losses import (
+    Batch, GroupArrays, LossCoefs, adapt_learning_rate, augmented_loss, mirror_inputs,
+    old_outputs,
+)
+from symmrl.ppo.rollout import Transition, episode_stats, rollout
+from symmrl.ppo.state import TrainState
+
+
+class Trainer:
+    """PPO for one env, variant and config (static); its methods are pure in the state.
+
+    Args:
+      env: a `VecEnv` from `symmrl.envs.make(name, num_envs=cfg.num_envs)`.
+      cfg: the PPO hyperparameters.
+      variant: ``"ppo"``, ``"aug"`` or ``"eqic"`` (see `symmrl.ppo.config.VARIANTS`).
+    """
+
+    def __init__(self, env: Any, cfg: PPOConfig, variant: str):
+        if getattr(env, "num_envs", cfg.num_envs) != cfg.num_envs:
+            raise ValueError(f"env has {env.num_envs} envs, config says {cfg.num_envs}")
+        self.env, self.cfg, self.variant = env, cfg, variant
+        self.spec = variant_spec(variant)
+        self.symmetry = env.symmetry
+        self.ac = make_actor_critic(
+            self.spec.nets, self.symmetry, cfg.actor_hidden, cfg.critic_hidden,
+            cfg.activation, cfg.init_std,
+        )
+        self.group = GroupArrays.from_symmetry(self.symmetry)
+        self.tx = optax.chain(
+            optax.clip_by_global_norm(cfg.max_grad_global_norm),
+            optax.scale_by_adam(eps=cfg.adam_eps),
+        )
+        self.coefs = LossCoefs(cfg.clip_eps, cfg.value_coef, cfg.entropy_coef,
+                               cfg.clip_value_loss)
+
+    # ------------------------------------------------------------------ networks
+
+    def policy_fn(self, obs_stats):
+        """``(params, obs) -> (mean, log_std)`` with the actor's normaliser applied."""
+
+        def policy(params, obs):
+            return self.ac.actor_apply(params["actor"], normalize(obs_stats, obs,
+                                                                  self.cfg.obs_clip))
+        return policy
+
+    def value_fn(self, critic_stats):
+        """``(params, critic_obs) -> value`` with the critic's normaliser applied."""
+
+        def value(params, critic_obs):
+            return self.ac.critic_apply(params["critic"], normalize(critic_stats, critic_obs,
+                                                                    self.cfg.obs_clip))
+        return value
+
+    # ------------------------------------------------------------------ init
+
+    def init(self, key: jax.Array) -> TrainState:
+        """A fresh train state (networks, optimiser, normalisers, env reset)."""
+        k_net, k_env, k_run = jax.random.split(key, 3)
+        params = self.ac.init(k_net)
+        return TrainState(
+            params=params,
+            opt_state=self.tx.init(params),
+            obs_stats=init_stats(self.symmetry.obs.size),
+            critic_stats=init_stats(self.symmetry.critic_obs.size),
+            env_state=self.env.reset(k_env),
+            key=k_run,
+            learning_rate=jnp.asarray(self.cfg.learning_rate, jnp.float32),
+            update=jnp.zeros((), jnp.int32),
+        )
+
+    def init_seeds(self, seed: int, seeds: int) -> TrainState:
+        """``seeds`` independent states for seeds ``seed, seed + 1, ...`` (stacked if > 1)."""
+        if seeds == 1:
+            return jax.jit(self.init)(jax.random.PRNGKey(seed))
+        keys = jnp.stack([jax.random.PRNGKey(seed + i) for i in range(seeds)])
+        return jax.jit(jax.vmap(self.init))(keys)
+
+    # ------------------------------------------------------------------ update
+
+    def old_group_outputs(self, params, policy, value, flat: Batch) -> Batch:
+        """``[|G|, N, ...]`` old outputs at every group image of the samples.
+
+        Element 0 (the identity) keeps the rollout's own numbers; for g ≠ e the rollout
+        parameters are evaluated at (g·s, g·a): π_old(g·a | g·s), V_old(g·s). Copying the
+        identity's values instead (as the reference does) would be exact only for an
+        already equivariant policy (tied std included) and invariant critic.
+        """
+        obs_g, cobs_g, act_g = mirror_inputs(self.group, flat.obs, flat.critic_obs, flat.action)
+        mean, log_std, logp, v = jax.vmap(
+            lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
+        first = lambda g, x: g.at[0].set(x)  # noqa: E731
+        return flat._replace(
+            old_mean=first(mean, flat.old_mean), old_log_std=first(log_std, flat.old_log_std),
+            old_log_prob=first(logp, flat.old_log_prob), old_value=first(v, flat.old_value),
+        )
+
+    def minibatch_loss(self, params, policy, value, mb: Batch):
+        """The loss of one minibatch whose old outputs are ``[|G'|, n, ...]``.
+
+        ``|G'| = |G|`` when augmenting (inputs are mirrored here, per element), else 1.
+        Advantages and returns are ``[n]``, shared by all images.
+        """
+        if self.spec.augment:
+            obs, cobs, act = mirror_inputs(self.group, mb.obs, mb.critic_obs, mb.action)
+        else:
+            obs, cobs, act = mb.obs[None], mb.critic_obs[None], mb.action[None]
+        n_g = obs.shape[0]
+        share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))  # noqa: E731
+        batches = mb._replace(obs=obs, critic_obs=cobs, action=act,
+                              advantage=share(mb.advantage), returns=share(mb.returns))
+        return augmented_loss(params, batches, policy, value, self.coefs)
+
+    def _flatten(self, tr: Transition, adv, ret) -> Batch:
+        n = self.cfg.batch_size
+        f = lambda x: x.reshape((n, *x.shape[2:]))  # noqa: E731
+        return Batch(obs=f(tr.obs), critic_obs=f(tr.critic_obs), action=f(tr.action),
+                     old_log_prob=f(tr.log_prob), old_value=f(tr.value), old_mean=f(tr.mean),
+                     old_log_std=f(tr.log_std), advantage=f(adv), returns=f(ret))
+
+    def _sgd_step(self, policy, value, carry, mb: Batch):
+        params, opt_state, lr = carry
+        (_, aux), grads = jax.value_and_grad(self.minibatch_loss, has_aux=True)(
+            params, policy, value, mb)
+        if self.cfg.lr_schedule == "adaptive":
+            lr = adapt_learning_rate(lr, aux["loss/approx_kl"], self.cfg.desired_kl)
+        updates, opt_state = self.tx.update(grads, opt_state, params)
+        params = optax.apply_updates(params, jax.tree.map(lambda u: -lr * u, updates))
+        aux = {**aux, "opt/grad_norm": optax.global_norm(grads)}
+        return (params, opt_state, lr), aux
+
+    def update(self, state: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+        """One PPO update (pure). Returns the new state and scalar metrics."""
+        cfg = self.cfg
+        k_roll, k_perm = jax.random.split(key)
+        policy, value = self.policy_fn(state.obs_stats), self.value_fn(state.critic_stats)
+        env_state, tr = rollout(self.env, policy, value, state.params, state.env_state,
+                                k_roll, cfg.num_steps)
+        adv, ret = gae(tr.reward, tr.value, tr.next_value, tr.terminated, tr.truncated,
+                       cfg.gamma, cfg.gae_lambda)
+        flat = self._flatten(tr, normalize_advantages(adv), ret)
+        if self.spec.augment:
+            flat = self.old_group_outputs(state.params, policy, value, flat)
+        else:
+            flat = flat._replace(old_mean=flat.old_mean[None], old_log_std=flat.old_log_std[None],
+                                 old_log_prob=flat.old_log_prob[None],
+                                 old_value=flat.old_value[None])
+
+        n, m = cfg.batch_size, cfg.num_minibatches
+        if cfg.permutation == "update":  # one shuffle shared by all epochs (reference)
+            perms = jnp.broadcast_to(jax.random.permutation(k_perm, n), (cfg.num_epochs, n))
+        else:
+            perms = jax.vmap(lambda k: jax.random.permutation(k, n))(
+                jax.random.split(k_perm, cfg.num_epochs))
+        idx = perms.reshape(cfg.num_epochs * m, n // m)
+
+        def take(i):
+            per_sample = lambda x: x[i]  # noqa: E731
+            per_group = lambda x: x[:, i]  # noqa: E731
+            return flat._replace(
+                obs=per_sample(flat.obs), critic_obs=per_sample(flat.critic_obs),
+                action=per_sample(flat.action), advantage=per_sample(flat.advantage),
+                returns=per_sample(flat.returns), old_log_prob=per_group(flat.old_log_prob),
+                old_value=per_group(flat.old_value), old_mean=per_group(flat.old_mean),
+                old_log_std=per_group(flat.old_log_std))
+
+        step = functools.partial(self._sgd_step, policy, value)
+        (params, opt_state, lr), aux = jax.lax.scan(
+            lambda c, i: step(c, take(i)), (state.params, state.opt_state, state.learning_rate),
+            idx)
+
+        n_obs = tr.obs.reshape(n, -1)
+        n_cobs = tr.critic_obs.reshape(n, -1)
+        new = state.replace(
+            params=params, opt_state=opt_state, learning_rate=lr, env_state=env_state,
+            obs_stats=update_stats(state.obs_stats, n_obs, self.symmetry.obs),
+            critic_stats=update_stats(state.critic_stats, n_cobs, self.symmetry.critic_obs),
+            update=state.update + 1,
+        )
+        metrics = {k: v.mean() for k, v in aux.items()}
+        metrics.update(episode_stats(tr))
+        metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()})
+        metrics.update({
+            "rollout/reward": tr.reward.mean(),
+            "rollout/value": tr.value.mean(),
+            "rollout/advantage_raw_std": adv.std(),
+            "opt/learning_rate": lr,
+            "policy/std": jnp.exp(tr.log_std).mean(),
+        })
+        return new, metrics
+
+    # ------------------------------------------------------------------ scan
+
+    def run_updates(self, state: TrainState, k: int) -> tuple[TrainState, dict]:
+        """``k`` updates in a `lax.scan`; the state's key drives them. Metrics ``[k]``."""
+
+        def body(s, _):
+            key, sub = jax.random.split(s.key)
+            return self.update(s.replace(key=key), sub)
+
+        return jax.lax.scan(body, state, None, length=k)
+
+    def runner(self, k: int, seeds: int = 1):
+        """A jitted ``state -> (state, metrics)`` of ``k`` updates; donates the state.
+
+        With ``seeds > 1`` it is vmapped over the leading seed axis (metrics ``[S, k]``).
+        """
+        fn = functools.partial(self.run_updates, k=k)
+        if seeds > 1:
+            fn = jax.vmap(fn)
+        return jax.jit(fn, donate_argnums=0)
