@@ -1,0 +1,401 @@
+"""CyberDog2 machinery shared by the stand_turn, slope and door tasks (spec §2).
+
+Owns: quaternion helpers (wxyz, MuJoCo order), the per-substep PD loop with the
+reference action delay, contact-force and height queries on MJX data, domain
+randomization (sampling and writing the per-env parameters into the model), pushes,
+the shared reward terms as pure functions and the negative-scale reward curriculum.
+
+Everything here acts on one unbatched env; `VecEnv` vmaps it. Per-env DR parameters
+live in ``info["dr"]`` (kept across auto-resets), motor gain factors in
+``info["motor"]`` (resampled every reset).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from mujoco.mjx._src import support as mjx_support
+
+from symmrl.envs.robots import cyberdog2 as cd2
+from symmrl.envs.wrappers import with_params
+
+DELAY_DEPTH = 7
+"""Action buffer length in substeps (lags 0..6)."""
+LAG_SWING, LAG_STANCE = 6, 1
+
+# --------------------------------------------------------------------------- math
+
+
+def quat_rotate(q: jax.Array, v: jax.Array) -> jax.Array:
+    """Rotates ``v[3]`` by the unit quaternion ``q = (w, x, y, z)``."""
+    w, u = q[0], q[1:]
+    return v + 2.0 * jnp.cross(u, jnp.cross(u, v) + w * v)
+
+
+def quat_rotate_inv(q: jax.Array, v: jax.Array) -> jax.Array:
+    """Rotates ``v[3]`` by the inverse of ``q`` (world → body frame)."""
+    return quat_rotate(q * jnp.array([1.0, -1.0, -1.0, -1.0]), v)
+
+
+def yaw_quat(q: jax.Array) -> jax.Array:
+    """The twist of ``q`` about world z (x, y zeroed, renormalised): `quat_apply_yaw`."""
+    t = q * jnp.array([1.0, 0.0, 0.0, 1.0])
+    return t / jnp.sqrt(jnp.sum(t * t) + 1e-12)
+
+
+def wrap_angle(a: jax.Array) -> jax.Array:
+    """Wraps to [−π, π)."""
+    return jnp.mod(a + jnp.pi, 2 * jnp.pi) - jnp.pi
+
+
+def heading(q: jax.Array) -> jax.Array:
+    """Heading: atan2 of the yaw-rotated body x-axis (= 2·atan2(z, w) of the twist)."""
+    f = quat_rotate(yaw_quat(q), jnp.array([1.0, 0.0, 0.0]))
+    return jnp.arctan2(f[1], f[0])
+
+
+# --------------------------------------------------------------------------- model ids
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotIds:
+    """Ids looked up by name once, when the env is built.
+
+    Attributes:
+      qadr, dadr: ``[12]`` qpos / qvel addresses of the joints (FL, FR, RL, RR order).
+      feet: ``[4]`` foot body ids. trunk: trunk body id. floor: floor geom id.
+      links: ``[4, 4]`` body ids of (hip, thigh, calf, foot) × legs.
+      tracked: body ids whose contact forces are read (trunk, then per leg thigh, calf,
+        foot; `TRACKED_NAMES`).
+    """
+
+    qadr: np.ndarray
+    dadr: np.ndarray
+    feet: np.ndarray
+    trunk: int
+    floor: int
+    links: np.ndarray
+    tracked: np.ndarray
+
+
+TRACKED_NAMES = (cd2.TRUNK_BODY,) + tuple(
+    f"{leg}_{k}" for leg in cd2.LEGS for k in ("thigh", "calf", "foot")
+)
+"""Bodies with contact forces: trunk, FL_thigh, FL_calf, FL_foot, FR_thigh, ... RR_foot."""
+
+
+def robot_ids(m: mujoco.MjModel, floor_geom: str = "floor") -> RobotIds:
+    """Looks up every id the CyberDog2 tasks need, by name."""
+    body = lambda n: m.body(n).id  # noqa: E731
+    links = np.array([[body(f"{leg}_{k}") for leg in cd2.LEGS]
+                      for k in ("hip", "thigh", "calf", "foot")])
+    return RobotIds(
+        qadr=cd2.joint_qpos_adr(m), dadr=cd2.joint_dof_adr(m),
+        feet=np.array([body(n) for n in cd2.FOOT_NAMES]), trunk=body(cd2.TRUNK_BODY),
+        floor=m.geom(floor_geom).id, links=links,
+        tracked=np.array([body(n) for n in TRACKED_NAMES]),
+    )
+
+
+def tracked_index(names: Sequence[str]) -> np.ndarray:
+    """Rows of `TRACKED_NAMES` for body names like ``"base"``/``"trunk"``, ``"FR_calf"``."""
+    alias = {"base": cd2.TRUNK_BODY}
+    return np.array([TRACKED_NAMES.index(alias.get(n, n)) for n in names])
+
+
+# --------------------------------------------------------------------------- contacts
+
+
+def contact_forces(m: mjx.Model, d: mjx.Data, ids: RobotIds) -> jax.Array:
+    """``[len(TRACKED_NAMES), 3]`` world-frame contact force on each tracked body, N.
+
+    Reads MJX-JAX's contact list (``d._impl.contact``: one entry per candidate geom
+    pair, static size) and decodes the pyramidal ``efc_force`` of the last solve, i.e.
+    the last substep. Isaac's ``net_contact_forces`` is the same sum per body.
+    """
+    c = d._impl.contact
+    if c.geom.shape[0] == 0:
+        return jnp.zeros((len(ids.tracked), 3))
+    f, idx = mjx_support.contact_force_dim(m, d, 3)
+    if len(idx) != c.geom.shape[0]:
+        raise ValueError("contact_forces expects condim 3 for every robot-floor contact")
+    world = jnp.einsum("ci,cij->cj", f[:, :3], c.frame[idx].reshape(-1, 3, 3))
+    bodies = jnp.asarray(m.geom_bodyid)[c.geom[idx]]  # [n, 2]
+    # The normal points from geom1 to geom2: force on geom2 is +world, on geom1 −world.
+    on = (bodies[:, 1:2] == ids.tracked[None]).astype(world.dtype)
+    on = on - (bodies[:, 0:1] == ids.tracked[None]).astype(world.dtype)
+    return on.T @ world
+
+
+# --------------------------------------------------------------------------- DR
+
+
+@dataclasses.dataclass(frozen=True)
+class DRConfig:
+    """Domain-randomization ranges (spec §2); defaults are the reference values."""
+
+    friction: tuple[float, float] = (1.0, 3.0)
+    restitution: tuple[float, float] = (0.0, 0.4)
+    base_mass: tuple[float, float] = (-0.5, 0.5)
+    com_xz: tuple[float, float] = (-0.01, 0.01)
+    hip_mass: tuple[float, float] = (0.0, 0.1)
+    thigh_mass: tuple[float, float] = (-0.05, 0.05)
+    calf_mass: tuple[float, float] = (-0.05, 0.05)
+    foot_mass: tuple[float, float] = (-0.01, 0.01)
+    joint_damping: tuple[float, float] = (0.02, 0.06)
+    joint_friction: tuple[float, float] = (0.03, 0.08)
+    kp_factor: tuple[float, float] = (0.8, 1.2)
+    kd_factor: tuple[float, float] = (0.8, 1.2)
+    floor_friction: float = cd2.FLOOR_FRICTION
+
+
+def _u(key, rng, shape=()):
+    lo, hi = rng
+    return jax.random.uniform(key, shape, minval=lo, maxval=hi)
+
+
+def _mid(rng, shape=()):
+    return jnp.full(shape, 0.5 * (rng[0] + rng[1]))
+
+
+def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
+    """Per-env "at creation" parameters; range midpoints when ``randomize`` is False.
+
+    Returns a dict: friction [], restitution [], base_mass [] (kg offset), com [3] (m,
+    y = 0), link_mass [4] (hip, thigh, calf, foot offsets, shared by legs), damping [12],
+    frictionloss [12].
+    """
+    ks = jax.random.split(key, 10)
+    draw = (lambda k, r, s=(): _u(k, r, s)) if randomize else (lambda k, r, s=(): _mid(r, s))
+    com = jnp.stack([draw(ks[3], cfg.com_xz), jnp.zeros(()), draw(ks[4], cfg.com_xz)])
+    link = jnp.stack([draw(ks[5], cfg.hip_mass), draw(ks[6], cfg.thigh_mass),
+                      draw(ks[7], cfg.calf_mass), draw(ks[8], cfg.foot_mass)])
+    kd = jax.random.split(ks[9])
+    return {
+        "friction": draw(ks[0], cfg.friction),
+        "restitution": draw(ks[1], cfg.restitution),
+        "base_mass": draw(ks[2], cfg.base_mass),
+        "com": com,
+        "link_mass": link,
+        "damping": draw(kd[0], cfg.joint_damping, (12,)),
+        "frictionloss": draw(kd[1], cfg.joint_friction, (12,)),
+    }
+
+
+def sample_motor(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
+    """PD gain factors ``kp_f``, ``kd_f`` ``[12]`` (resampled at every reset)."""
+    if not randomize:
+        return {"kp_f": jnp.ones(12), "kd_f": jnp.ones(12)}
+    k1, k2 = jax.random.split(key)
+    return {"kp_f": _u(k1, cfg.kp_factor, (12,)), "kd_f": _u(k2, cfg.kd_factor, (12,))}
+
+
+def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -> mjx.Model:
+    """The model of one env: DR parameters written into the randomized fields.
+
+    Friction: MuJoCo takes the higher-priority geom's friction (the floor, priority 1),
+    so the floor gets PhysX's average ``(μ_robot + μ_floor)/2``. Link masses: offsets
+    added, inertia scaled by the mass ratio. Restitution has no MuJoCo counterpart and
+    only enters the critic observation (docs/deviations.md).
+    """
+    mass = model.body_mass.at[ids.trunk].add(dr["base_mass"])
+    for k in range(4):
+        mass = mass.at[ids.links[k]].add(dr["link_mass"][k])
+    ratio = mass / model.body_mass.at[0].set(1.0)
+    ratio = ratio.at[0].set(1.0)
+    friction = model.geom_friction.at[ids.floor, 0].set(cd2.physx_friction(dr["friction"],
+                                                                           floor_friction))
+    return with_params(model, {
+        "body_mass": mass,
+        "body_inertia": model.body_inertia * ratio[:, None],
+        "body_ipos": model.body_ipos.at[ids.trunk].add(dr["com"]),
+        "geom_friction": friction,
+        "dof_damping": model.dof_damping.at[ids.dadr].set(dr["damping"]),
+        "dof_frictionloss": model.dof_frictionloss.at[ids.dadr].set(dr["frictionloss"]),
+    })
+
+
+# --------------------------------------------------------------------------- control
+
+
+def init_delay(q: jax.Array) -> dict[str, jax.Array]:
+    """Delay state at reset: the buffer filled with (q − q0)/0.25 and stance lags."""
+    a = (q - jnp.asarray(cd2.DEFAULT_ANGLES)) / cd2.ACTION_SCALE
+    return {"buf": jnp.tile(a[None], (DELAY_DEPTH, 1)), "lag": jnp.full((12,), LAG_STANCE,
+                                                                          jnp.int32)}
+
+
+def delay_push(delay: dict, action: jax.Array, feet_z: jax.Array,
+               terrain_z: jax.Array | float = 0.0) -> tuple[dict, jax.Array]:
+    """One substep of the reference delay; returns the new state and the applied action.
+
+    The action enters a 7-deep buffer (newest last). Each leg's lag is 6 substeps if its
+    foot centre is above terrain + foot radius (swing), else 1; the lag may grow by at
+    most 1 per substep. ``feet_z`` ``[4]``; the joint lag repeats per leg.
+    """
+    buf = jnp.concatenate([delay["buf"][1:], action[None]], axis=0)
+    swing = feet_z > terrain_z + cd2.FOOT_RADIUS
+    target = jnp.repeat(jnp.where(swing, LAG_SWING, LAG_STANCE), 3).astype(jnp.int32)
+    lag = jnp.minimum(target, delay["lag"] + 1)
+    applied = jnp.take_along_axis(buf, (DELAY_DEPTH - 1 - lag)[None], axis=0)[0]
+    return {"buf": buf, "lag": lag}, applied
+
+
+def physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array, delay: dict,
+                 motor: dict, feet_z: jax.Array, ids: RobotIds, n_substeps: int):
+    """Runs the substeps of one policy step with the delayed PD law.
+
+    Args:
+      model: this env's (randomized) model. data: physics state.
+      action: ``[12]`` policy action. delay: `init_delay` state. motor: gain factors.
+      feet_z: ``[4]`` foot heights known before the first substep (MJX computes body
+        positions at the start of each ``mjx.step``, so they lag the state by one substep).
+
+    Returns:
+      (data, delay, feet_z, aux) with aux = {"tau": last substep torques [12],
+      "pos_power": Σ_substeps Σ_joints relu(τ·q̇) [], "applied": last applied action}.
+    """
+
+    def sub(carry, _):
+        d, dl, fz = carry
+        dl, applied = delay_push(dl, action, fz)
+        q, qd = d.qpos[ids.qadr], d.qvel[ids.dadr]
+        tau = cd2.pd_torque(cd2.joint_targets(applied), q, qd, motor["kp_f"], motor["kd_f"])
+        d = mjx.step(model, d.replace(ctrl=tau))
+        fz = d.xpos[ids.feet, 2]
+        return (d, dl, fz), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
+
+    (data, delay, feet_z), (tau, power, applied) = jax.lax.scan(
+        sub, (data, delay, feet_z), None, length=n_substeps)
+    return data, delay, feet_z, {"tau": tau[-1], "pos_power": jnp.sum(power),
+                                 "applied": applied[-1]}
+
+
+def push(key: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:
+    """Root-velocity kick: v_xy += U(±max_v) (PhysX pushes set the root velocity)."""
+    return qvel.at[0:2].add(jax.random.uniform(key, (2,), minval=-max_v, maxval=max_v))
+
+
+# --------------------------------------------------------------------------- rewards
+# Raw (unscaled) terms, each a pure function; tasks scale by scale·dt·curriculum.
+
+
+def r_feet_slip(foot_vxy: jax.Array, foot_wz: jax.Array, foot_h: jax.Array) -> jax.Array:
+    """Σ over feet lower than 3 cm of |v_xy|² + (ω_z/π)². Shapes [4, 2], [4], [4]."""
+    low = foot_h < 0.03
+    return jnp.sum(low * (jnp.sum(foot_vxy**2, -1) + (foot_wz / jnp.pi) ** 2))
+
+
+def r_collision(flags: jax.Array, t: jax.Array) -> jax.Array:
+    """Number of penalised bodies in contact (|F| > 0.1), only after the first 30 steps."""
+    return jnp.sum(flags) * (t > 30)
+
+
+def r_torque_limits(tau: jax.Array, soft: float = 6.0) -> jax.Array:
+    return jnp.sum(jax.nn.relu(jnp.abs(tau) - soft))
+
+
+def r_rear_air(rear_foot_fz: jax.Array, rear_calf_fz: jax.Array) -> jax.Array:
+    """1[both rear feet unloaded] + #rear calves loaded while their foot is not."""
+    foot_air = rear_foot_fz < 1.0
+    return jnp.all(foot_air) + jnp.sum((rear_calf_fz >= 1.0) & foot_air)
+
+
+def r_action_rate(a: jax.Array, a_prev: jax.Array) -> jax.Array:
+    return jnp.sum((a - a_prev) ** 2)
+
+
+def r_action_q_diff(a: jax.Array, q_pre: jax.Array, t: jax.Array) -> jax.Array:
+    """Σ(q0 + 0.25a − q)² with the pre-step q, only while t ≤ 30."""
+    return jnp.sum((cd2.joint_targets(a) - q_pre) ** 2) * (t <= 30)
+
+
+def r_dof_vel(qd: jax.Array) -> jax.Array:
+    return jnp.sum(qd**2)
+
+
+def r_dof_acc(qd: jax.Array, qd_prev: jax.Array, dt: float) -> jax.Array:
+    return jnp.sum(((qd_prev - qd) / dt) ** 2)
+
+
+def soft_limits(frac: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    """Joint limits shrunk to ``frac`` of each range about its centre."""
+    mid = 0.5 * (cd2.JOINT_LOWER + cd2.JOINT_UPPER)
+    half = 0.5 * frac * (cd2.JOINT_UPPER - cd2.JOINT_LOWER)
+    return mid - half, mid + half
+
+
+def r_dof_pos_limits(q: jax.Array) -> jax.Array:
+    lo, hi = soft_limits(0.95)
+    return jnp.sum(jax.nn.relu(lo - q) + jax.nn.relu(q - hi))
+
+
+def upright_cos(quat: jax.Array, upright_vec: Sequence[float]) -> jax.Array:
+    """cos between the body x-axis (world) and the yaw-rotated ``upright_vec``."""
+    u = jnp.asarray(upright_vec, jnp.float32)
+    u = quat_rotate(yaw_quat(quat), u / jnp.linalg.norm(u))
+    return jnp.dot(quat_rotate(quat, jnp.array([1.0, 0.0, 0.0])), u)
+
+
+def r_upright(c: jax.Array) -> jax.Array:
+    return (0.5 * c + 0.5) ** 2
+
+
+def r_lift_up_linear(h: jax.Array) -> jax.Array:
+    return jnp.clip((h - 0.15) / 0.27, 0.0, 1.0)
+
+
+def r_foot_shift(feet: jax.Array, feet_init: jax.Array, t: jax.Array,
+                 terrain_z: jax.Array | float = 0.0) -> jax.Array:
+    """While t < 30: rear feet drift from (xy_init, 0.02) + front feet moving back/sideways.
+
+    ``feet``, ``feet_init`` ``[4, 3]`` (FL, FR, RL, RR), world frame.
+    """
+    rear_goal = jnp.concatenate([feet_init[2:, :2], jnp.full((2, 1), 0.02) + terrain_z], -1)
+    rear = jnp.mean(jnp.linalg.norm(feet[2:] - rear_goal, axis=-1))
+    dx = jax.nn.relu(feet_init[:2, 0] - feet[:2, 0])
+    dy = jnp.abs(feet[:2, 1] - feet_init[:2, 1])
+    front = jnp.mean(jnp.sqrt(dx**2 + dy**2 + 1e-12))
+    return (rear + front) * (t < 30)
+
+
+def _phi(x: jax.Array, sigma: float = 0.07) -> jax.Array:
+    return jax.scipy.stats.norm.cdf(x, scale=sigma)
+
+
+def r_feet_clearance(rear_z: jax.Array, rear_phase: jax.Array, t: jax.Array,
+                     terrain_z: jax.Array | float = 0.0) -> jax.Array:
+    """Rear-foot swing-height tracking (stand/slope), only after t > 30. Shapes [2]."""
+    f = jnp.mod(rear_phase, 1.0)
+    phat = 1.0 - jnp.abs(1.0 - 2.0 * jnp.clip(2.0 * f - 1.0, 0.0, 1.0))
+    c = _phi(f) * (1 - _phi(f - 0.5)) + _phi(f - 1.0) * (1 - _phi(f - 1.5))
+    err = (0.05 * phat + terrain_z + 0.02 - rear_z) ** 2
+    return jnp.sum(err * (1.0 - c)) * (t > 30)
+
+
+# --------------------------------------------------------------------------- curriculum
+
+
+def curriculum_scales(scales: dict[str, float], cl: jax.Array) -> dict[str, jax.Array]:
+    """Negative scales multiplied by the curriculum factor ``cl``; positive unchanged."""
+    return {k: (s * cl if s < 0 else jnp.asarray(s, jnp.float32)) for k, s in scales.items()}
+
+
+def update_reward_curriculum(cl: jax.Array, step: jax.Array, done: jax.Array,
+                             returns: jax.Array, *, every: int = 200, threshold: float = 0.2,
+                             cl_step: float = 0.2) -> jax.Array:
+    """The reference reward curriculum on a batch (``done``, ``returns`` ``[B]``).
+
+    Every ``every`` global steps, if some env ended and the mean return of those that
+    ended exceeds ``threshold``, the factor grows by ``cl_step`` (capped at 1).
+    """
+    n = jnp.sum(done)
+    mean_ret = jnp.sum(done * returns) / jnp.maximum(n, 1)
+    grow = (step % every == 0) & (n > 0) & (mean_ret > threshold)
+    return jnp.where(grow, jnp.minimum(cl + cl_step, 1.0), cl)

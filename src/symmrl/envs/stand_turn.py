@@ -1,0 +1,420 @@
+"""The stand_turn task (spec §3.2): CyberDog2 stands up on its rear legs and turns to
+commanded headings. Registered as ``"stand_turn"`` (``symmrl.envs.make``).
+
+Actor frame (47; 3 frames = 141 via `ObsHistory`) and critic extras (35; 176 in all)
+are declared below as named terms with their mirror representations. Shared machinery
+(delayed PD loop, contacts, DR, reward terms, curriculum) lives in `symmrl.envs.legged`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from symmrl.envs import legged as lg
+from symmrl.envs.base import Env, State
+from symmrl.envs.robots import cyberdog2 as cd2
+from symmrl.symmetry import (MDPSymmetry, ObsSpec, SignedPerm, Term, axial_vector, invariant,
+                             polar_vector, quadruped_joints, quadruped_legs, swap_pair)
+
+__all__ = ["StandTurnConfig", "StandTurn", "make_env", "FRAME_SPEC", "EXTRAS_SPEC"]
+
+_f = lambda default, doc: dataclasses.field(default=default, metadata={"doc": doc})  # noqa: E731
+
+REWARD_SCALES = {
+    "feet_slip": -0.4, "feet_clearance_cmd_linear": -300.0, "collision": -2.0,
+    "torque_limits": -0.01, "tracking_lin_vel": 0.6, "tracking_ang_vel": 0.25,
+    "rear_air": -0.5, "action_rate": -0.03, "action_q_diff": -1.0, "dof_vel": -1e-4,
+    "dof_acc": -2.5e-7, "dof_pos_limits": -10.0, "upright": 1.0, "lift_up_linear": 0.5,
+    "foot_shift": -50.0,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class StandTurnConfig:
+    """stand_turn settings; defaults are the SymmLoco reference values (spec §2, §3.2)."""
+
+    episode_length: int = _f(1000, "policy steps per episode (20 s); timeout = truncation")
+    history_length: int = _f(3, "stacked actor frames")
+    eval_turn: float | None = _f(None, "test mode: vx = vy = 0, heading = initial + this, "
+                                 "never resampled; curricula and pushes off")
+    push: bool = _f(True, "push all envs every push_interval steps")
+    push_interval: int = _f(250, "steps between pushes")
+    push_vel: float = _f(0.2, "push: v_xy += U(±push_vel), m/s")
+    curriculum: bool = _f(True, "reward and command curricula")
+    cl_init: float = _f(0.6, "initial factor of the negative reward scales")
+    cl_step: float = _f(0.2, "reward-curriculum increment")
+    widen_vy: bool = _f(False, "command curriculum widens vy too (reference quirk)")
+    heading_range: float = _f(math.pi / 2, "heading command = current + U(±this), rad")
+    vx_range: float = _f(0.3, "initial |vx| command range, m/s")
+    max_curriculum: float = _f(1.0, "command-curriculum limit of |vx|, |vy|")
+    resample_steps: int = _f(500, "command resampling period, steps (10 s)")
+    upright_vec: tuple[float, float, float] = _f((0.2, 0.0, 1.0), "target body x-axis")
+    base_z: float = _f(cd2.SIT_BASE_HEIGHT, "initial base height, m")
+    dr: lg.DRConfig = _f(lg.DRConfig(), "domain-randomization ranges")
+
+
+# --------------------------------------------------------------------------- obs layout
+
+# Contact-flag bodies, in the reference's `penalize_contacts_on` order.
+CONTACT_BODIES = ("base", "FR_thigh", "FL_thigh", "FR_calf", "FL_calf", "FR_foot", "FL_foot",
+                  "RL_calf", "RR_calf", "RL_thigh", "RR_thigh")
+TERMINATE_BODIES = CONTACT_BODIES[:7] + ("RL_thigh", "RR_thigh")
+ALLOWED_INITIAL = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
+
+FRAME_SPEC = ObsSpec((
+    Term("gravity", polar_vector(), "projected gravity Rᵀ(0, 0, −1); noise ±0.05"),
+    Term("forward", polar_vector(), "projected forward Rᵀe_x; noise ±0.05"),
+    # stored as [vy, vx, ω] so the pseudo-vector signs (−1, +1, −1) mirror it
+    Term("command", axial_vector(), "[vy·2, vx·2, ω_cmd·0.25]"),
+    Term("joint_pos", quadruped_joints(), "q − q0, rad; noise ±0.01"),
+    Term("joint_vel", quadruped_joints(), "q̇·0 (always zero, as the reference)"),
+    Term("last_action", quadruped_joints(), "previous policy action"),
+    Term("clock", swap_pair(), "[sin 2π f_RL, sin 2π f_RR]; mirror = phase + 0.5"),
+))
+EXTRAS_SPEC = ObsSpec((
+    Term("base_lin_vel", polar_vector(), "base velocity, body frame, ×2"),
+    Term("base_ang_vel", axial_vector(), "base angular velocity, body frame, ×0.25"),
+    Term("friction", invariant(1), "robot friction μ − 2"),
+    Term("restitution", invariant(1), "(e − 0.2)/0.2 (observed only)"),
+    Term("joint_friction", quadruped_legs(3), "(frictionloss − 0.055)/0.025"),
+    Term("com", polar_vector(), "base COM offset / (0.01, 1e-5, 0.01)"),
+    Term("mass", invariant(1), "base mass offset / 0.5"),
+    Term("contacts", SignedPerm.concat([invariant(1)] + [swap_pair()] * 5),
+         "|F| > 0.1 N on " + ", ".join(CONTACT_BODIES)),
+))
+_STATIC_REP = {  # mirror of per-joint / per-leg info entries
+    "joint": quadruped_joints(), "joint_perm": quadruped_legs(3), "leg": quadruped_legs(1),
+}
+
+
+class StandTurn(Env):
+    """Stand up on the rear legs and turn to the commanded heading (pure, unbatched)."""
+
+    def __init__(self, config: StandTurnConfig = StandTurnConfig(), *, randomize: bool = True):
+        self.config = config
+        self.randomize = randomize
+        mj = cd2.load_model("flat")
+        self.ids = lg.robot_ids(mj)
+        nominal = jax.tree.map(np.asarray, lg.sample_dr(jax.random.PRNGKey(0), config.dr, False))
+        # MJX decides statically which dofs get frictionloss rows: make them all nonzero.
+        mj.dof_frictionloss[self.ids.dadr] = nominal["frictionloss"]
+        mj.dof_damping[self.ids.dadr] = nominal["damping"]
+        self.mj_model = mj
+        self.mjx_model = mjx.put_model(mj)
+        self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
+                                          config.dr.floor_friction)
+        self._data0 = mjx.make_data(self.mjx_model)
+        self._contact_idx = lg.tracked_index(CONTACT_BODIES)
+        self._term_idx = lg.tracked_index(TERMINATE_BODIES)
+        self._allowed_idx = lg.tracked_index(ALLOWED_INITIAL)
+        self._rear_calf_idx = lg.tracked_index(("RL_calf", "RR_calf"))
+        self._rear_foot_idx = lg.tracked_index(("RL_foot", "RR_foot"))
+        self.dt = cd2.CTRL_DT
+        self._test = config.eval_turn is not None
+        self._noise = randomize and not self._test
+        self._push = randomize and config.push and not self._test
+        self._curriculum = config.curriculum and not self._test
+
+    # ------------------------------------------------------------------ contract
+    obs_spec = FRAME_SPEC
+    critic_extras_spec = EXTRAS_SPEC
+    obs_size = property(lambda self: FRAME_SPEC.size)
+    critic_obs_size = property(lambda self: FRAME_SPEC.size + EXTRAS_SPEC.size)
+    action_size = property(lambda self: cd2.NUM_JOINTS)
+    episode_length = property(lambda self: self.config.episode_length)
+    history_length = property(lambda self: self.config.history_length)
+
+    @property
+    def symmetry(self) -> MDPSymmetry:
+        frame = FRAME_SPEC.rep
+        return MDPSymmetry(frame, frame.concat(EXTRAS_SPEC.rep), quadruped_joints())
+
+    def model(self, info: dict) -> mjx.Model:
+        """This env's model: DR parameters written in (the nominal model when off)."""
+        if not self.randomize:
+            return self._nominal_model
+        return lg.apply_dr(self.mjx_model, self.ids, info["dr"], self.config.dr.floor_friction)
+
+    # ------------------------------------------------------------------ commands
+    def _sample_cmd(self, key, h, cmd_range):
+        """Heading = h + U(±range) (or + eval_turn); vx, vy uniform, rounded to 0.1."""
+        k1, k2 = jax.random.split(key)
+        u = jax.random.uniform(k2, (2,))
+        if self._test:
+            return {"heading": lg.wrap_angle(h + self.config.eval_turn), "u": u,
+                    "vx": jnp.zeros(()), "vy": jnp.zeros(())}
+        r = self.config.heading_range
+        hc = lg.wrap_angle(h + jax.random.uniform(k1, (), minval=-r, maxval=r))
+        return {"heading": hc, "u": u, **self._vel_from_u(u, cmd_range)}
+
+    def _vel_from_u(self, u, cmd_range):
+        if self._test:
+            return {"vx": jnp.zeros(()), "vy": jnp.zeros(())}
+        v = cmd_range[0::2] + u * (cmd_range[1::2] - cmd_range[0::2])
+        v = jnp.round(v * 10.0) / 10.0
+        return {"vx": v[0], "vy": v[1]}
+
+    # ------------------------------------------------------------------ observation
+    def observe(self, data, info) -> tuple[jax.Array, jax.Array]:
+        """Noise-free (frame [47], extras [35]) from qpos/qvel and info (no forward)."""
+        quat, ids = data.qpos[3:7], self.ids
+        h = lg.heading(quat)
+        cmd = info["cmd"]
+        w_cmd = jnp.clip(0.5 * lg.wrap_angle(cmd["heading"] - h), -jnp.pi / 4, jnp.pi / 4) * 2
+        g = info["clock"]
+        frame = FRAME_SPEC.build({
+            "gravity": lg.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0])),
+            "forward": lg.quat_rotate_inv(quat, jnp.array([1.0, 0.0, 0.0])),
+            "command": jnp.stack([cmd["vy"] * 2.0, cmd["vx"] * 2.0, w_cmd * 0.25]),
+            "joint_pos": data.qpos[ids.qadr] - jnp.asarray(cd2.DEFAULT_ANGLES),
+            "joint_vel": data.qvel[ids.dadr] * 0.0,
+            "last_action": info["last_action"],
+            "clock": jnp.sin(2 * jnp.pi * jnp.stack([g, g + 0.5])),
+        }, xp=jnp)
+        dr = info["dr"]
+        extras = EXTRAS_SPEC.build({
+            "base_lin_vel": lg.quat_rotate_inv(quat, data.qvel[0:3]) * 2.0,
+            "base_ang_vel": data.qvel[3:6] * 0.25,
+            "friction": (dr["friction"] - 2.0)[None],
+            "restitution": ((dr["restitution"] - 0.2) / 0.2)[None],
+            "joint_friction": (dr["frictionloss"] - 0.055) / 0.025,
+            "com": dr["com"] / jnp.array([0.01, 1e-5, 0.01]),
+            "mass": (dr["base_mass"] / 0.5)[None],
+            "contacts": info["contacts"],
+        }, xp=jnp)
+        return frame, extras
+
+    def _noisy(self, key, frame):
+        if not self._noise:
+            return frame
+        scale = np.zeros(FRAME_SPEC.size, np.float32)
+        for name, s in (("gravity", 0.05), ("forward", 0.05), ("joint_pos", 0.01)):
+            scale[FRAME_SPEC.slice(name)] = s
+        return frame + jax.random.uniform(key, frame.shape, minval=-1.0, maxval=1.0) * scale
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, key: jax.Array) -> State:
+        ks = jax.random.split(key, 7)
+        cfg = self.config
+        q = jnp.asarray(cd2.SIT_ANGLES) + jax.random.uniform(ks[0], (12,), minval=-0.1,
+                                                             maxval=0.1)
+        qpos = jnp.zeros(self.mj_model.nq).at[2].set(cfg.base_z).at[3].set(1.0)
+        qpos = qpos.at[self.ids.qadr].set(q)
+        qvel = jax.random.uniform(ks[1], (self.mj_model.nv,), minval=-0.1, maxval=0.1)
+        data = self._data0.replace(qpos=qpos, qvel=qvel)
+        shared = {"step": jnp.zeros((), jnp.int32),
+                  "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, jnp.float32),
+                  "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
+        info = {
+            "key": ks[2], "t": jnp.zeros((), jnp.int32), "clock": jnp.zeros(()),
+            "dr": lg.sample_dr(ks[3], cfg.dr, self.randomize),
+            "motor": lg.sample_motor(ks[4], cfg.dr, self.randomize),
+            "shared": shared,
+            "cmd": self._sample_cmd(ks[5], lg.heading(qpos[3:7]), shared["cmd_range"]),
+            "last_action": jnp.zeros(12), "last_qvel": qvel[self.ids.dadr],
+            "delay": lg.init_delay(q), "feet_z": jnp.zeros(4), "feet_init": jnp.zeros((4, 3)),
+            "contacts": jnp.zeros(len(CONTACT_BODIES)),
+            "ep_track_lin": jnp.zeros(()), "final_track_lin": jnp.zeros(()),
+        }
+        frame, extras = self.observe(data, info)
+        frame = self._noisy(ks[6], frame)
+        metrics = {f"reward/{k}": jnp.zeros(()) for k in REWARD_SCALES}
+        metrics.update({k: jnp.zeros(()) for k in _EVAL_KEYS})
+        return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
+                     reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
+                     info=info, metrics=metrics)
+
+    def carry_over(self, old: State, new: State) -> State:
+        """Keeps DR and shared state; re-derives vx, vy from the carried command ranges."""
+        info = {**new.info, "dr": old.info["dr"], "shared": old.info["shared"],
+                "final_track_lin": old.info["ep_track_lin"]}
+        info["cmd"] = {**new.info["cmd"],
+                       **self._vel_from_u(new.info["cmd"]["u"], info["shared"]["cmd_range"])}
+        frame, extras = self.observe(new.data, info)
+        # works on wrapped states too: the newest frame is the last one
+        sl = FRAME_SPEC.slice("command")
+        off = new.obs.shape[-1] - FRAME_SPEC.size
+        obs = new.obs.at[off + sl.start:off + sl.stop].set(frame[sl])
+        return new.replace(info=info, obs=obs,
+                           critic_obs=jnp.concatenate([obs, extras]))
+
+    # ------------------------------------------------------------------ step
+    def step(self, state: State, action: jax.Array) -> State:
+        cfg, ids, info = self.config, self.ids, state.info
+        a = jnp.clip(action, -100.0, 100.0)
+        q_pre = state.data.qpos[ids.qadr]
+        model = self.model(info)
+        data, delay, feet_z, aux = lg.physics_step(
+            model, state.data, a, info["delay"], info["motor"], info["feet_z"], ids,
+            cd2.N_SUBSTEPS)
+        key, k_cmd, k_push, k_noise = jax.random.split(info["key"], 4)
+        t = info["t"] + 1
+        shared = {**info["shared"], "step": info["shared"]["step"] + 1}
+        clock = jnp.mod(info["clock"] + 2.5 * self.dt, 1.0)
+        qpos, qvel = data.qpos, data.qvel
+        quat, q, qd = qpos[3:7], qpos[ids.qadr], qvel[ids.dadr]
+        h = lg.heading(quat)
+        cmd = info["cmd"]
+        if not self._test:
+            resample = t % cfg.resample_steps == 0
+            new = self._sample_cmd(k_cmd, h, shared["cmd_range"])
+            cmd = jax.tree.map(lambda n, o: jnp.where(resample, n, o), new, cmd)
+
+        # contacts (last substep) and feet (positions at the start of the last substep)
+        force = lg.contact_forces(model, data, ids)
+        fnorm = jnp.linalg.norm(force, axis=-1)
+        contacts = (fnorm[self._contact_idx] > 0.1).astype(jnp.float32)
+        feet = data.xpos[ids.feet]
+        cvel = data.cvel[ids.feet]
+        off = feet - data.subtree_com[ids.trunk]
+        foot_v = cvel[:, 3:] - jnp.cross(off, cvel[:, :3])
+        feet_init = jnp.where(t == 1, feet, info["feet_init"])
+
+        # terminations
+        touch = jnp.any(fnorm[self._term_idx] > 1.0)
+        allowed = (t <= 30) & jnp.any(fnorm[self._allowed_idx] > 1.0)
+        margin = 5.0 * math.pi / 180.0
+        near_limit = jnp.any((q < cd2.JOINT_LOWER + margin) | (q > cd2.JOINT_UPPER - margin))
+        early = (t > 3) & (t <= 30)
+        stand_air = early & jnp.any(feet[2:, 2] > 0.06)
+        abrupt = early & jnp.any(jnp.abs(q - q_pre) > 0.3)
+        terminated = (touch & ~allowed) | (near_limit & (t > 3)) | stand_air | abrupt
+
+        # rewards
+        c = lg.upright_cos(quat, cfg.upright_vec)
+        z = qpos[2]
+        gate = (c > 0.9) * (jnp.clip(z, 0.25, 0.35) - 0.25) / 0.1
+        v_yaw = lg.quat_rotate_inv(lg.yaw_quat(quat), qvel[0:3])
+        err_h = lg.wrap_angle(cmd["heading"] - h)
+        raw = {
+            "feet_slip": lg.r_feet_slip(foot_v[:, :2], cvel[:, 2], feet[:, 2]),
+            "feet_clearance_cmd_linear": lg.r_feet_clearance(
+                feet[2:, 2], jnp.stack([clock, clock + 0.5]), t),
+            "collision": lg.r_collision(contacts, t),
+            "torque_limits": lg.r_torque_limits(aux["tau"]),
+            "tracking_lin_vel": jnp.exp(-((cmd["vx"] - v_yaw[0]) ** 2
+                                          + (cmd["vy"] - v_yaw[1]) ** 2) / 0.05) * gate,
+            "tracking_ang_vel": jnp.exp(-((err_h / jnp.pi) ** 2) / 0.05) * gate,
+            "rear_air": lg.r_rear_air(force[self._rear_foot_idx, 2],
+                                      force[self._rear_calf_idx, 2]),
+            "action_rate": lg.r_action_rate(a, info["last_action"]),
+            "action_q_diff": lg.r_action_q_diff(a, q_pre, t),
+            "dof_vel": lg.r_dof_vel(qd),
+            "dof_acc": lg.r_dof_acc(qd, info["last_qvel"], self.dt),
+            "dof_pos_limits": lg.r_dof_pos_limits(q),
+            "upright": lg.r_upright(c),
+            "lift_up_linear": lg.r_lift_up_linear(z),
+            "foot_shift": lg.r_foot_shift(feet, feet_init, t),
+        }
+        scales = lg.curriculum_scales(REWARD_SCALES, shared["cl"])
+        terms = {k: v * scales[k] * self.dt for k, v in raw.items()}
+        reward = jnp.maximum(sum(terms.values()), 0.0)
+        metrics = {f"reward/{k}": v for k, v in terms.items()}
+        metrics.update({
+            "eval/heading_error": jnp.abs(err_h), "eval/pos_power": aux["pos_power"],
+            "eval/speed_xy": jnp.linalg.norm(qvel[0:2]),
+            "eval/upright": (c > 0.9).astype(jnp.float32), "eval/rear_height": z,
+        })
+
+        ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
+        new_info = {
+            **info, "key": key, "t": t, "clock": clock, "shared": shared, "cmd": cmd,
+            "last_action": a, "last_qvel": qd, "delay": delay, "feet_z": feet_z,
+            "feet_init": feet_init, "contacts": contacts, "ep_track_lin": ep_lin,
+            "final_track_lin": ep_lin,
+        }
+        frame, extras = self.observe(data, new_info)
+        frame = self._noisy(k_noise, frame)
+        if self._push:
+            kick = shared["step"] % cfg.push_interval == 0
+            data = data.replace(qvel=jnp.where(kick, lg.push(k_push, qvel, cfg.push_vel), qvel))
+        return state.replace(
+            data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
+            terminated=terminated.astype(jnp.float32), truncated=jnp.zeros(()),
+            info=new_info, metrics=metrics)
+
+    # ------------------------------------------------------------------ curricula
+    def update_shared(self, state: State) -> State:
+        """Reward and command curricula from batch statistics (leaves ``[B, ...]``)."""
+        if not self._curriculum:
+            return state
+        cfg = self.config
+        sh = state.info["shared"]
+        done = ((state.terminated > 0) | (state.truncated > 0)).astype(jnp.float32)
+        step = sh["step"][0]
+        cl = lg.update_reward_curriculum(
+            sh["cl"][0], step, done, state.info["episode_return"], cl_step=cfg.cl_step)
+        n = jnp.sum(done)
+        lin = jnp.sum(done * state.info["final_track_lin"]) / jnp.maximum(n, 1.0)
+        good = lin / cfg.episode_length > 0.8 * REWARD_SCALES["tracking_lin_vel"] * self.dt
+        widen = (step % cfg.episode_length == 0) & (n > 0) & good
+        lim = cfg.max_curriculum
+        grow = jnp.array([-0.2, 0.2, -0.2, 0.2]) * jnp.array([1, 1, cfg.widen_vy, cfg.widen_vy])
+        rng = sh["cmd_range"][0]
+        rng = jnp.where(widen, jnp.clip(rng + grow, -lim, lim), rng)
+        b = done.shape[0]
+        new_sh = {**sh, "cl": jnp.broadcast_to(cl, (b,)),
+                  "cmd_range": jnp.broadcast_to(rng, (b, 4))}
+        return state.replace(info={**state.info, "shared": new_sh})
+
+    # ------------------------------------------------------------------ mirror
+    def mirror_state(self, state: State) -> State:
+        """The mirror image (y → −y) of an unbatched state, pure or wrapped.
+
+        Physics: qpos, qvel, qacc_warmstart mirrored; other ``data`` fields are derived
+        and recomputed by the next ``mjx.step`` (nothing in `step` reads them before).
+        Observations are mirrored with the representation of their size (one frame or
+        the stacked history, plus extras), so it applies to `VecEnv` per-env states
+        (``jax.vmap(env.mirror_state)``). Task info is mirrored entry by entry.
+        """
+        J, L3, L1 = _STATIC_REP["joint"], _STATIC_REP["joint_perm"], _STATIC_REP["leg"]
+        ids, d, info = self.ids, state.data, state.info
+        root_p, root_v = SignedPerm([0, 1, 2, 3, 4, 5, 6], [1, -1, 1, 1, -1, 1, -1]), \
+            SignedPerm([0, 1, 2, 3, 4, 5], [1, -1, 1, -1, 1, -1])
+
+        def mir(x, root, adr):
+            return x.at[:root.size].set(root(x[:root.size])).at[adr].set(J(x[adr]))
+
+        data = d.replace(qpos=mir(d.qpos, root_p, ids.qadr), qvel=mir(d.qvel, root_v, ids.dadr),
+                         qacc_warmstart=mir(d.qacc_warmstart, root_v, ids.dadr))
+        ypos = SignedPerm([0, 1, 2], [1, -1, 1])
+        cmd = {**info["cmd"], "heading": -info["cmd"]["heading"], "vy": -info["cmd"]["vy"],
+               "u": info["cmd"]["u"].at[1].set(1.0 - info["cmd"]["u"][1])}
+        dr = {**info["dr"], "damping": L3(info["dr"]["damping"]),
+              "frictionloss": L3(info["dr"]["frictionloss"]), "com": ypos(info["dr"]["com"])}
+        new = {
+            **info, "cmd": cmd, "dr": dr, "clock": jnp.mod(info["clock"] + 0.5, 1.0),
+            "motor": {k: L3(v) for k, v in info["motor"].items()},
+            "last_action": J(info["last_action"]), "last_qvel": J(info["last_qvel"]),
+            "delay": {"buf": J(info["delay"]["buf"]), "lag": L3(info["delay"]["lag"])},
+            "feet_z": L1(info["feet_z"]), "feet_init": ypos(L1(info["feet_init"].T).T),
+            "contacts": EXTRAS_SPEC.term("contacts").rep(info["contacts"]),
+        }
+        for k in ("final_obs", "final_critic_obs"):
+            if k in info:
+                new[k] = self._mirror_obs(info[k])
+        return state.replace(data=data, obs=self._mirror_obs(state.obs),
+                             critic_obs=self._mirror_obs(state.critic_obs), info=new)
+
+    def _mirror_obs(self, x: jax.Array) -> jax.Array:
+        f, e = FRAME_SPEC.size, EXTRAS_SPEC.size
+        n, rem = divmod(x.shape[-1], f)
+        if rem == 0:
+            return FRAME_SPEC.rep.tile(n)(x)
+        n = (x.shape[-1] - e) // f
+        return FRAME_SPEC.rep.tile(n).concat(EXTRAS_SPEC.rep)(x)
+
+
+_EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upright",
+              "eval/rear_height")
+
+
+def make_env(config: StandTurnConfig, *, randomize: bool = True) -> StandTurn:
+    """Registry factory: ``symmrl.envs.make("stand_turn", ...)``."""
+    return StandTurn(config, randomize=randomize)
