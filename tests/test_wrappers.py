@@ -7,6 +7,7 @@ import pytest
 
 from symmrl.envs import toy, wrappers
 from symmrl.envs.wrappers import AutoReset, EpisodeLimit, NanGuard, ObsHistory
+from symmrl.symmetry import SignedPerm
 
 B = 4
 
@@ -23,14 +24,18 @@ def _leaves(tree):
     return [as_np(x) for x in jax.tree.leaves(tree)]
 
 
-def _rollout(venv, key, actions):
-    """Scans `actions[T, B, A]`; returns the final state and the per-step states."""
+def _roller(venv):
+    """A jitted ``(key, actions[T, B, A]) -> (final state, per-step states)``."""
 
     def body(s, a):
         s = venv.step(s, a)
         return s, s
 
-    return jax.jit(lambda k, a: jax.lax.scan(body, venv.reset(k), a))(key, actions)
+    return jax.jit(lambda k, a: jax.lax.scan(body, venv.reset(k), a))
+
+
+def _rollout(venv, key, actions):
+    return _roller(venv)(key, actions)
 
 
 def test_shapes_and_jit():
@@ -80,9 +85,10 @@ def test_termination_path():
 def test_same_key_same_trajectory():
     venv = _venv(episode_length=7)
     acts = jax.random.normal(jax.random.key(3), (20, B, 2))
-    _, a = _rollout(venv, jax.random.key(4), acts)
-    _, b = _rollout(venv, jax.random.key(4), acts)
-    _, c = _rollout(venv, jax.random.key(5), acts)
+    roll = _roller(venv)
+    _, a = roll(jax.random.key(4), acts)
+    _, b = roll(jax.random.key(4), acts)
+    _, c = roll(jax.random.key(5), acts)
     for x, y in zip(_leaves(a), _leaves(b)):
         np.testing.assert_array_equal(x, y)
     assert not np.allclose(a.obs, c.obs)
@@ -91,18 +97,19 @@ def test_same_key_same_trajectory():
 def test_history_order_zeroing_and_symmetry():
     base = toy.PointMass(toy.ToyConfig(episode_length=3))
     env = AutoReset(EpisodeLimit(ObsHistory(base, 3)))
-    s0 = env.reset(jax.random.key(6))
+    step = jax.jit(env.step)
+    s0 = jax.jit(env.reset)(jax.random.key(6))
     f = 4
     np.testing.assert_array_equal(s0.obs[: 2 * f], 0.0)
     np.testing.assert_array_equal(s0.obs[2 * f :], s0.critic_obs[2 * f : 3 * f])
     frames = [s0.obs[2 * f :]]
     s = s0
     for _ in range(2):
-        s = env.step(s, jnp.array([1.0, 0.5]))
+        s = step(s, jnp.array([1.0, 0.5]))
         frames.append(s.obs[2 * f :])
     np.testing.assert_allclose(s.obs, jnp.concatenate(frames))  # oldest → newest
     np.testing.assert_allclose(s.critic_obs[-1], s.info["dr"]["mass"])
-    s = env.step(s, jnp.array([1.0, 0.5]))  # truncated: history zeroed again
+    s = step(s, jnp.array([1.0, 0.5]))  # truncated: history zeroed again
     assert s.truncated == 1
     np.testing.assert_array_equal(s.obs[: 2 * f], 0.0)
     # derived symmetry: frame rep tiled, extras appended
@@ -155,8 +162,8 @@ class _Curriculum(toy.PointMass):
 
 def test_update_shared_and_carry_over():
     venv = wrappers.wrap(_Curriculum(toy.ToyConfig(episode_length=2)), B)
-    s = venv.step(venv.reset(jax.random.key(9)), jnp.zeros((B, 2)))
-    s = venv.step(s, jnp.zeros((B, 2)))  # truncation: the shared entry must survive reset
+    s, _ = _rollout(venv, jax.random.key(9), jnp.zeros((2, B, 2)))  # ends in truncation
+    assert s.truncated.all()  # so the shared entry had to survive the reset
     level = np.asarray(s.info["shared"]["level"])
     assert level.shape == (B,) and np.all(level == level[0]) and level[0] > 0
 
@@ -187,3 +194,36 @@ def test_dr_params_change_mjx_physics():
     out = jax.jit(jax.vmap(step, in_axes=(0, None)))(dr, data)
     v = np.asarray(out.qvel[:, 0])
     assert v[0] > 0 and abs(v[0] / v[1] - 2.0) < 0.05
+
+
+def test_mirror_state_through_the_stack():
+    venv = _venv(history_length=2, episode_length=3)
+    s = venv.reset(jax.random.key(10))
+    s = venv.step(s, jnp.ones((B, 2)))
+    m = venv.mirror_state(s)
+    sym = venv.symmetry
+    np.testing.assert_allclose(m.obs, sym.obs(s.obs))
+    np.testing.assert_allclose(m.critic_obs, sym.critic_obs(s.critic_obs))
+    np.testing.assert_allclose(m.info["final_obs"], sym.obs(s.info["final_obs"]))
+    # stepping the mirrored state with the mirrored action mirrors the next state
+    a = jax.random.normal(jax.random.key(11), (B, 2))
+    np.testing.assert_allclose(
+        venv.step(m, sym.action(a)).obs, sym.obs(venv.step(s, a).obs), atol=1e-6
+    )
+
+
+def test_history_needs_consistent_specs():
+    class NoSpec(toy.PointMass):
+        obs_spec = None
+
+    with pytest.raises(ValueError, match="must declare obs_spec"):
+        ObsHistory(NoSpec(), 2)
+
+    class WrongRep(toy.PointMass):
+        @property
+        def symmetry(self):
+            sym = super().symmetry  # an identity obs rep, disagreeing with obs_spec
+            return type(sym)(SignedPerm.identity(4), SignedPerm.identity(5), sym.action)
+
+    with pytest.raises(ValueError, match="differs from symmetry.obs"):
+        ObsHistory(WrongRep(), 2)

@@ -106,6 +106,9 @@ class Wrapper(Env):
     def carry_over(self, old: State, new: State) -> State:
         return self.env.carry_over(old, new)
 
+    def mirror_state(self, state: State) -> State:
+        return self.env.mirror_state(state)
+
     def update_shared(self, state: State) -> State:
         return self.env.update_shared(state)
 
@@ -176,6 +179,8 @@ class ObsHistory(Wrapper):
                 f"obs_spec + critic_extras_spec {spec.size + extras.size} vs critic_obs_size "
                 f"{env.critic_obs_size}"
             )
+        if spec.rep != as_rep(env.symmetry.obs):
+            raise ValueError(f"{type(env).__name__}.obs_spec.rep differs from symmetry.obs")
         self.n = n
         self._frame = spec.size
 
@@ -223,6 +228,11 @@ class ObsHistory(Wrapper):
         s = self.env.step(self._inner(state), action)
         frames = jnp.concatenate([state.obs[self._frame :], s.obs])
         return self._wrap(s, frames)
+
+    def mirror_state(self, state: State) -> State:
+        """Mirrors the inner state and every history frame."""
+        s = self.env.mirror_state(self._inner(state))
+        return self._wrap(s, self.symmetry.obs(state.obs))
 
 
 # --------------------------------------------------------------------------- time limit
@@ -316,6 +326,16 @@ class AutoReset(Wrapper):
         )
         return _select(done, fresh, stepped)
 
+    def mirror_state(self, state: State) -> State:
+        s = self.env.mirror_state(state)
+        sym = self.symmetry
+        info = {
+            **s.info,
+            "final_obs": sym.obs(state.info["final_obs"]),
+            "final_critic_obs": sym.critic_obs(state.info["final_critic_obs"]),
+        }
+        return s.replace(info=info)
+
 
 # --------------------------------------------------------------------------- batching
 
@@ -347,10 +367,9 @@ class VecEnv:
     episode_length = property(lambda self: self.env.episode_length)
     obs_spec = property(lambda self: self.env.obs_spec)
 
-    @property
-    def mirror_state(self):
-        """The pure env's ``mirror_state`` (unbatched, pure-env states)."""
-        return self.unwrapped.mirror_state
+    def mirror_state(self, state: State) -> State:
+        """The mirror image of a batched state (needs the task's ``mirror_state``)."""
+        return jax.vmap(self.env.mirror_state)(state)
 
     def reset(self, key: jax.Array) -> State:
         keys = jax.random.split(key, self.num_envs)
