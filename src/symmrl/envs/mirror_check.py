@@ -82,7 +82,14 @@ class MirrorReport:
 
 
 def _name(m: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
-    return mujoco.mj_id2name(m, objtype, i) or f"#{i}"
+    name = mujoco.mj_id2name(m, objtype, i)
+    if name:
+        return name
+    if objtype == mujoco.mjtObj.mjOBJ_GEOM:  # unnamed geom: "<body>/geom<k>"
+        body = int(m.geom_bodyid[i])
+        k = int(np.sum(m.geom_bodyid[:i] == body))
+        return f"{_name(m, mujoco.mjtObj.mjOBJ_BODY, body)}/geom{k}"
+    return f"#{i}"
 
 
 def _rel_err(a, b) -> float:
@@ -123,7 +130,11 @@ class _Checker:
         return sorted(inside)
 
     def pair_bodies(self) -> dict[int, int]:
-        """Pair children of paired parents by mirrored position and COM."""
+        """Pair children of paired parents, greedily by mirrored position + COM distance.
+
+        Pairing is by geometry, not names, so a wrongly placed body is still paired with
+        its nearest mirror candidate and its deviation is reported as an issue.
+        """
         m, pairs = self.m, {self.root: self.root}
         children = {b: [] for b in range(m.nbody)}
         for b in self.subtree()[1:]:
@@ -132,24 +143,19 @@ class _Checker:
         while stack:
             a = stack.pop()
             b = pairs[a]
-            if a > b:
-                continue
-            for ca in children[a]:
-                pa, ca_com, _ = self.body_frame(ca)
-                costs = [(np.linalg.norm(self.body_frame(cb)[0] - M @ pa)
-                          + np.linalg.norm(self.body_frame(cb)[1] - M @ ca_com), cb)
-                         for cb in children[b]]
-                if not costs:
-                    self.add("body", _name(m, mujoco.mjtObj.mjOBJ_BODY, ca), "partner", np.inf,
-                             "no child of the mirror parent")
-                    continue
-                cost, cb = min(costs)
-                if np.linalg.norm(self.body_frame(cb)[0] - M @ pa) > 1e3 * self.tol + 1e-3:
-                    self.add("body", _name(m, mujoco.mjtObj.mjOBJ_BODY, ca), "partner", cost,
-                             "no body near the mirrored position")
-                    continue
-                pairs[ca], pairs[cb] = cb, ca
-                stack.append(min(ca, cb))
+            frames = {c: self.body_frame(c) for c in children[a] + children[b]}
+            costs = sorted(
+                (np.linalg.norm(frames[cb][0] - M @ frames[ca][0])
+                 + np.linalg.norm(frames[cb][1] - M @ frames[ca][1]), ca, cb)
+                for ca in children[a] for cb in children[b])
+            for _, ca, cb in costs:
+                if ca not in pairs and cb not in pairs:
+                    pairs[ca], pairs[cb] = cb, ca
+                    stack.append(min(ca, cb))
+            for c in dict.fromkeys(children[a] + children[b]):
+                if c not in pairs:
+                    self.add("body", _name(m, mujoco.mjtObj.mjOBJ_BODY, c), "partner", np.inf,
+                             "no unpaired child of the mirror parent")
         return pairs
 
     def check_body(self, a: int, b: int):
@@ -278,12 +284,6 @@ def check_mirror(mj_model: mujoco.MjModel, tol: float = 1e-6) -> MirrorReport:
     for a in sorted(pairs):
         if a <= pairs[a]:
             c.check_body(a, pairs[a])
-    unpaired = [b for b in c.subtree() if b not in pairs]
-    for b in unpaired:
-        if not any(i.name.startswith(_name(mj_model, mujoco.mjtObj.mjOBJ_BODY, b))
-                   for i in c.issues):
-            c.add("body", _name(mj_model, mujoco.mjtObj.mjOBJ_BODY, b), "partner", np.inf,
-                  "inside an unpaired subtree")
     c.check_actuators()
     m = mj_model
     actuated = sorted({int(m.actuator_trnid[i, 0]) for i in range(m.nu)
