@@ -15,12 +15,12 @@ from symmrl.nets.tying import regular_rep, trivial_rep
 __all__ = [
     "ACTIVATIONS",
     "KINDS",
+    "MLP",
     "ActorCritic",
     "EquivariantDense",
     "EquivariantMLP",
     "EquivariantPolicy",
     "InvariantMLP",
-    "MLP",
     "MLPPolicy",
     "count_params",
     "distribution",

@@ -11,7 +11,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-__all__ = ["sample", "log_prob", "entropy"]
+__all__ = ["entropy", "log_prob", "sample"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 

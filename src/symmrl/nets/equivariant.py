@@ -22,6 +22,7 @@ same width, with the fan-in corrected for the entries forced to zero in its outp
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -38,9 +39,9 @@ __all__ = [
     "EquivariantDense",
     "EquivariantMLP",
     "InvariantMLP",
-    "layer_reps",
-    "export_dense",
     "equivariant_counts",
+    "export_dense",
+    "layer_reps",
 ]
 
 _TRUNC_STD = 0.87962566103423978  # std of a unit normal truncated to [-2, 2] (lecun_normal)
@@ -174,7 +175,7 @@ def equivariant_counts(module: EquivariantMLP | InvariantMLP) -> tuple[int, int]
     """``(free, dense)`` parameter counts of an equivariant/invariant MLP (no init needed)."""
     reps = module.reps()
     free = dense = 0
-    for ri, ro in zip(reps[:-1], reps[1:], strict=True):
+    for ri, ro in itertools.pairwise(reps):
         free += tying(ro, ri).n_free + tying(ro, trivial_rep(ro.group, 1)).n_free
         dense += ri.size * ro.size + ro.size
     return free, dense
@@ -190,7 +191,7 @@ def export_dense(module: EquivariantMLP | InvariantMLP, variables: Any) -> tuple
     reps = module.reps()
     params = variables["params"]
     out: dict[str, dict[str, np.ndarray]] = {}
-    for i, (ri, ro) in enumerate(zip(reps[:-1], reps[1:], strict=True)):
+    for i, (ri, ro) in enumerate(itertools.pairwise(reps)):
         p = params[f"layer_{i}"]
         kt, bt = tying(ro, ri), tying(ro, trivial_rep(ro.group, 1))
         out[f"dense_{i}"] = {

@@ -7,6 +7,7 @@ modules and the three functions PPO calls (`init`, `actor_apply`, `critic_apply`
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -25,7 +26,7 @@ from symmrl.nets.mlp import MLP
 from symmrl.nets.policy import EquivariantPolicy, MLPPolicy
 from symmrl.symmetry import MDPSymmetry
 
-__all__ = ["KINDS", "ActorCritic", "make_actor_critic", "param_counts", "count_params"]
+__all__ = ["KINDS", "ActorCritic", "count_params", "make_actor_critic", "param_counts"]
 
 KINDS = ("equivariant", "mlp")
 
@@ -176,7 +177,7 @@ def param_counts(net: Any, in_size: int | None = None) -> tuple[int, int]:
             raise ValueError(f"param_counts of a {type(net).__name__} needs in_size")
         out = net.out_size if isinstance(net, MLP) else net.action_size
         widths = (in_size, *tuple(net.hidden), out)
-        n = sum(a * b + b for a, b in zip(widths[:-1], widths[1:], strict=True))
+        n = sum(a * b + b for a, b in itertools.pairwise(widths))
         n += out if isinstance(net, MLPPolicy) else 0
         return n, n
     raise TypeError(f"param_counts does not know {type(net).__name__}")

@@ -22,7 +22,7 @@ from symmrl.nets.mlp import MLP
 from symmrl.nets.tying import perm_orbits
 from symmrl.symmetry import Rep, SignedPerm, as_rep
 
-__all__ = ["MLPPolicy", "EquivariantPolicy"]
+__all__ = ["EquivariantPolicy", "MLPPolicy"]
 
 
 class MLPPolicy(nn.Module):

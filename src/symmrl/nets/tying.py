@@ -21,7 +21,7 @@ import numpy as np
 
 from symmrl.symmetry import Group, Rep, SignedPerm, as_rep
 
-__all__ = ["Tying", "tying", "regular_rep", "trivial_rep", "perm_orbits", "symmetrize_map"]
+__all__ = ["Tying", "perm_orbits", "regular_rep", "symmetrize_map", "trivial_rep", "tying"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -87,7 +87,7 @@ def tying(out_rep: Rep, in_rep: Rep) -> Tying:
     init_scale = (1.0 / np.sqrt(nnz_col[uniq % n_out])).astype(np.float32)
     for a in (index, sign, init_scale):
         a.setflags(write=False)
-    return Tying(index=index, sign=sign, n_free=int(len(uniq)), init_scale=init_scale)
+    return Tying(index=index, sign=sign, n_free=len(uniq), init_scale=init_scale)
 
 
 def trivial_rep(group: Group, n: int = 1) -> Rep:
@@ -132,7 +132,7 @@ def perm_orbits(rep: Rep) -> tuple[np.ndarray, int]:
     uniq, orbit = np.unique(reach, return_inverse=True)
     orbit = orbit.astype(np.int32)
     orbit.setflags(write=False)
-    return orbit, int(len(uniq))
+    return orbit, len(uniq)
 
 
 def symmetrize_map(rep: Rep | SignedPerm) -> Tying:
