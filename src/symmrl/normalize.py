@@ -32,7 +32,7 @@ import numpy as np
 from symmrl.nets.tying import perm_orbits, symmetrize_map
 from symmrl.symmetry import Rep, SignedPerm, as_rep
 
-__all__ = ["RunningStats", "init_stats", "update_stats", "normalize"]
+__all__ = ["RunningStats", "init_stats", "normalize", "update_stats"]
 
 
 @flax.struct.dataclass
