@@ -7,7 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from symmrl.ppo.losses import (
-    Batch, GroupArrays, LossCoefs, adapt_learning_rate, augmented_loss, mirror_inputs,
+    Batch,
+    GroupArrays,
+    LossCoefs,
+    adapt_learning_rate,
+    augmented_loss,
+    mirror_inputs,
     ppo_loss,
 )
 from symmrl.symmetry import MDPSymmetry, SignedPerm

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from typing import Any, Literal, NamedTuple
+from typing import Annotated, Any, Literal, NamedTuple
+
+import tyro
 
 Variant = Literal["ppo", "aug", "eqic"]
 LRSchedule = Literal["fixed", "adaptive"]
@@ -157,7 +159,7 @@ class TrainConfig:
     """Show a progress bar."""
     ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)
     """PPO hyperparameters."""
-    env: tuple[tuple[str, Any], ...] = ()
+    env: Annotated[tuple[tuple[str, Any], ...], tyro.conf.Suppress] = ()
     """Task overrides passed to symmrl.envs.make (YAML 'env:' section)."""
 
     def __post_init__(self):

@@ -31,7 +31,12 @@ from symmrl.normalize import init_stats, normalize, update_stats
 from symmrl.ppo.config import PPOConfig, variant_spec
 from symmrl.ppo.gae import gae, normalize_advantages
 from symmrl.ppo.losses import (
-    Batch, GroupArrays, LossCoefs, adapt_learning_rate, augmented_loss, mirror_inputs,
+    Batch,
+    GroupArrays,
+    LossCoefs,
+    adapt_learning_rate,
+    augmented_loss,
+    mirror_inputs,
     old_outputs,
 )
 from symmrl.ppo.rollout import Transition, episode_stats, rollout
@@ -120,7 +125,7 @@ class Trainer:
         obs_g, cobs_g, act_g = mirror_inputs(self.group, flat.obs, flat.critic_obs, flat.action)
         mean, log_std, logp, v = jax.vmap(
             lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
-        first = lambda g, x: g.at[0].set(x)  # noqa: E731
+        first = lambda g, x: g.at[0].set(x)
         return flat._replace(
             old_mean=first(mean, flat.old_mean), old_log_std=first(log_std, flat.old_log_std),
             old_log_prob=first(logp, flat.old_log_prob), old_value=first(v, flat.old_value),
@@ -137,14 +142,14 @@ class Trainer:
         else:
             obs, cobs, act = mb.obs[None], mb.critic_obs[None], mb.action[None]
         n_g = obs.shape[0]
-        share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))  # noqa: E731
+        share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))
         batches = mb._replace(obs=obs, critic_obs=cobs, action=act,
                               advantage=share(mb.advantage), returns=share(mb.returns))
         return augmented_loss(params, batches, policy, value, self.coefs)
 
     def _flatten(self, tr: Transition, adv, ret) -> Batch:
         n = self.cfg.batch_size
-        f = lambda x: x.reshape((n, *x.shape[2:]))  # noqa: E731
+        f = lambda x: x.reshape((n, *x.shape[2:]))
         return Batch(obs=f(tr.obs), critic_obs=f(tr.critic_obs), action=f(tr.action),
                      old_log_prob=f(tr.log_prob), old_value=f(tr.value), old_mean=f(tr.mean),
                      old_log_std=f(tr.log_std), advantage=f(adv), returns=f(ret))
@@ -186,8 +191,8 @@ class Trainer:
         idx = perms.reshape(cfg.num_epochs * m, n // m)
 
         def take(i):
-            per_sample = lambda x: x[i]  # noqa: E731
-            per_group = lambda x: x[:, i]  # noqa: E731
+            per_sample = lambda x: x[i]
+            per_group = lambda x: x[:, i]
             return flat._replace(
                 obs=per_sample(flat.obs), critic_obs=per_sample(flat.critic_obs),
                 action=per_sample(flat.action), advantage=per_sample(flat.advantage),

@@ -1,0 +1,85 @@
+"""Orbax checkpoints of the full train state, and the exported deployment policy.
+
+`Checkpointer` wraps an orbax ``CheckpointManager``: each save is written to a temporary
+directory and renamed into place when complete (orbax's atomic finalize), so a crash
+never leaves a checkpoint that restores wrongly; only the last ``keep`` are kept.
+Restoring needs a target of the same structure (``jax.eval_shape`` of the init), which
+also restores dtypes and the leading seed / env axes.
+
+`save_policy` writes what deployment needs: the actor's observation normaliser and
+actor parameters (for ``eqic`` also the equivalent dense MLP actor, ``export_dense``),
+plus ``policy.yaml`` describing sizes and settings.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+import yaml
+
+
+class Checkpointer:
+    """Saves and restores `TrainState` pytrees under ``directory`` (one step per dir)."""
+
+    def __init__(self, directory: str, keep: int = 3):
+        self.directory = os.path.abspath(directory)
+        self.manager = ocp.CheckpointManager(
+            self.directory,
+            options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True,
+                                                 enable_async_checkpointing=False),
+        )
+
+    def save(self, step: int, state: Any) -> None:
+        """Writes ``state`` as checkpoint ``step`` (blocking; atomic rename at the end)."""
+        self.manager.save(int(step), args=ocp.args.StandardSave(state), force=True)
+        self.manager.wait_until_finished()
+
+    def latest_step(self) -> int | None:
+        return self.manager.latest_step()
+
+    def all_steps(self) -> list[int]:
+        return sorted(self.manager.all_steps())
+
+    def restore(self, target: Any, step: int | None = None) -> Any:
+        """Restores checkpoint ``step`` (default latest) into the structure of ``target``.
+
+        Raises:
+          FileNotFoundError: if there is no checkpoint.
+        """
+        step = self.latest_step() if step is None else step
+        if step is None:
+            raise FileNotFoundError(f"no checkpoint in {self.directory}")
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
+        return self.manager.restore(int(step), args=ocp.args.StandardRestore(abstract))
+
+    def close(self) -> None:
+        self.manager.close()
+
+
+def save_policy(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) -> None:
+    """Saves normaliser + actor params (and the dense export for equivariant nets).
+
+    With several seeds the arrays keep their leading ``[S]`` axis.
+    """
+    directory = os.path.abspath(directory)
+    tree = {"obs_stats": state.obs_stats, "actor": state.params["actor"]}
+    if trainer.ac.kind != "mlp":
+        export = lambda p: trainer.ac.export_dense(p)[1]["actor"]
+        seeds = meta.get("seeds", 1)
+        tree["dense_actor"] = jax.vmap(export)(state.params) if seeds > 1 else export(
+            state.params)
+    ckpt = ocp.StandardCheckpointer()
+    ckpt.save(os.path.join(directory, "params"), tree, force=True)
+    ckpt.wait_until_finished()
+    with open(os.path.join(directory, "policy.yaml"), "w") as f:
+        yaml.safe_dump(meta, f, sort_keys=False)
+
+
+def load_policy(directory: str, target: Any) -> Any:
+    """Restores a `save_policy` tree into the structure of ``target``."""
+    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
+    ckpt = ocp.StandardCheckpointer()
+    return ckpt.restore(os.path.join(os.path.abspath(directory), "params"), abstract)

@@ -1,0 +1,132 @@
+"""Run-time reporting: a progress bar, stdout lines, a CSV and TensorBoard.
+
+Python-side only; the jitted update returns scalar metrics ``[k]`` (or ``[S, k]`` for
+several seeds) per host call and `RunLogger.log_updates` writes one CSV row per update
+and seed (``metrics.csv``), TensorBoard scalars (``tb/``; tag prefix ``seed<i>/`` when
+several seeds), and advances the bar (steps, SPS, ETA, latest mean episode return).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+_PRINT_KEYS = ("episode/return", "episode/length", "loss/value", "loss/approx_kl",
+               "policy/std")
+
+
+class RunLogger:
+    """Writes metrics of a run directory; ``start_update`` > 0 when resuming."""
+
+    def __init__(self, run_dir: str, total_updates: int, steps_per_update: int, seeds: int,
+                 start_update: int = 0, progress: bool = True, print_every: int = 1):
+        self.run_dir, self.seeds = run_dir, seeds
+        self.total, self.steps_per_update = total_updates, steps_per_update
+        self.print_every = print_every
+        self.csv_path = os.path.join(run_dir, "metrics.csv")
+        _truncate_csv(self.csv_path, start_update)
+        self._csv_file = None
+        self._writer = None
+        self._fields: list[str] | None = None
+        from tensorboardX import SummaryWriter
+        self.tb = SummaryWriter(os.path.join(run_dir, "tb"))
+        self.last_return = [math.nan] * seeds
+        self.t0, self.start = time.time(), start_update
+        self.calls = 0
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total_updates * steps_per_update,
+                            initial=start_update * steps_per_update, unit="step",
+                            unit_scale=True, dynamic_ncols=True, file=sys.stderr)
+
+    def _open_csv(self, fields: list[str]) -> None:
+        exists = os.path.exists(self.csv_path) and os.path.getsize(self.csv_path) > 0
+        if exists:
+            with open(self.csv_path) as f:
+                self._fields = next(csv.reader(f))
+        else:
+            self._fields = fields
+        self._csv_file = open(self.csv_path, "a", newline="")
+        self._writer = csv.DictWriter(self._csv_file, self._fields, extrasaction="ignore")
+        if not exists:
+            self._writer.writeheader()
+
+    def log_updates(self, first_update: int, metrics: dict[str, Any]) -> dict[str, float]:
+        """Logs ``k`` updates numbered ``first_update + 1 .. first_update + k``.
+
+        Returns the last update's metrics averaged over seeds.
+        """
+        m = {k: np.asarray(v, dtype=np.float64) for k, v in metrics.items()}
+        if self.seeds == 1:
+            m = {k: v[None] for k, v in m.items()}
+        k = next(iter(m.values())).shape[1]
+        now = time.time()
+        done = first_update + k - self.start
+        sps = done * self.steps_per_update / max(now - self.t0, 1e-9)
+        if self._writer is None:
+            self._open_csv(["update", "env_steps", "seed", "wall_time", "sps", *sorted(m)])
+        for j in range(k):
+            u = first_update + j + 1
+            steps = u * self.steps_per_update
+            for s in range(self.seeds):
+                row = {key: float(v[s, j]) for key, v in m.items()}
+                ret = row.get("episode/return", math.nan)
+                if not math.isnan(ret):
+                    self.last_return[s] = ret
+                self._writer.writerow({"update": u, "env_steps": steps, "seed": s,
+                                       "wall_time": round(now - self.t0, 3), "sps": sps, **row})
+                prefix = f"seed{s}/" if self.seeds > 1 else ""
+                for key, val in row.items():
+                    if not math.isnan(val):
+                        self.tb.add_scalar(prefix + key, val, steps)
+        self._csv_file.flush()
+        last = {key: float(np.nanmean(v[:, -1])) if not np.all(np.isnan(v[:, -1])) else math.nan
+                for key, v in m.items()}
+        ret = float(np.nanmean(self.last_return)) if not all(
+            math.isnan(r) for r in self.last_return) else math.nan
+        if self.bar is not None:
+            self.bar.update(k * self.steps_per_update)
+            self.bar.set_postfix(sps=f"{sps:,.0f}", ret=f"{ret:.3g}")
+        self.calls += 1
+        if self.calls % self.print_every == 0:
+            parts = [f"update {first_update + k}/{self.total}", f"steps {(first_update + k) * self.steps_per_update}",
+                     f"sps {sps:,.0f}"]
+            parts += [f"{key} {last[key]:.4g}" for key in _PRINT_KEYS if key in last]
+            self.write(" | ".join(parts))
+        return last
+
+    def write(self, line: str) -> None:
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stdout)
+        else:
+            print(line, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        if self._csv_file is not None:
+            self._csv_file.close()
+        self.tb.close()
+
+
+def _truncate_csv(path: str, start_update: int) -> None:
+    """Drops rows after ``start_update`` (written before a crash, redone on resume)."""
+    if not os.path.exists(path):
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return
+    header, body = rows[0], rows[1:]
+    keep = [r for r in body if r and int(r[0]) <= start_update]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(keep)

@@ -1,0 +1,212 @@
+"""``python -m symmrl.train``: train PPO / PPOaug / PPOeqic on a registered task.
+
+Examples::
+
+  python -m symmrl.train --task stand_turn --variant eqic --config configs/stand_turn.yaml
+  python -m symmrl.train --task probe --variant aug --config configs/probe.yaml --seeds 3
+  python -m symmrl.train --resume runs/probe-aug-s13-20250101-120000 --total-steps 200000
+
+Settings are resolved as: dataclass defaults (reference stand-turning values) < the YAML
+preset (``--config``; or, when resuming, the run's own ``config.yaml``) < command-line
+flags. The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
+(TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
+and, at the end, ``policy/`` (normaliser + actor parameters, dense export for eqic).
+
+This module is the Python outside: it builds the env and `Trainer`, then alternates
+jitted calls of ``updates_per_call`` PPO updates with logging and checkpoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+import yaml
+
+from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
+
+# Fields a resumed run may change; anything else would make it a different run.
+RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
+             "updates_per_call", "out", "name")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainCLI:
+    """Train PPO (ppo), PPO with mirrored minibatches (aug) or equivariant PPO (eqic)."""
+
+    train: Annotated[TrainConfig, tyro.conf.OmitArgPrefixes]
+    config: str | None = None
+    """YAML preset (configs/<task>.yaml): a partial TrainConfig, optional 'env:' section."""
+    resume: str | None = None
+    """Continue the run in this directory from its latest checkpoint (same numbers)."""
+
+
+def _tasks() -> tuple[str, ...]:
+    import symmrl.envs.probe  # noqa: F401  (registers "probe")
+    from symmrl.envs import names
+
+    return names()
+
+
+def check_task(task: str) -> None:
+    """Raises ValueError naming the registered tasks if ``task`` is not one."""
+    tasks = _tasks()
+    if task not in tasks:
+        raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
+
+
+def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
+    """A `TrainConfig` from a YAML preset on top of ``base`` (unknown keys are errors)."""
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    return from_dict(TrainConfig, data, base, where=os.path.basename(path))
+
+
+def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | None]:
+    """Parses the command line into ``(config, resume_dir)``.
+
+    Raises:
+      ValueError: on a bad value (the message names the allowed ones).
+      SystemExit: from tyro on unknown flags or --help.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--config", default=None)
+    pre.add_argument("--resume", default=None)
+    known, _ = pre.parse_known_args(argv)
+    base = TrainConfig()
+    if known.resume:
+        path = os.path.join(known.resume, "config.yaml")
+        if not os.path.exists(path):
+            raise ValueError(f"--resume {known.resume}: no config.yaml there (not a run dir?)")
+        base = load_yaml_config(path)
+    elif known.config:
+        if not os.path.exists(known.config):
+            raise ValueError(f"--config {known.config}: no such file")
+        base = load_yaml_config(known.config)
+    description = (
+        f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\nvariants: ppo (MLP actor-critic), "
+        "aug (MLPs + minibatches augmented with their mirror images), eqic (equivariant actor "
+        "with tied std, invariant critic)"
+    )
+    cli = tyro.cli(TrainCLI, args=argv, description=description,
+                   default=TrainCLI(train=base, config=known.config, resume=known.resume))
+    cfg = cli.train
+    check_task(cfg.task)
+    if cli.resume:
+        changed = [f.name for f in dataclasses.fields(TrainConfig)
+                   if f.name not in RESUMABLE and getattr(cfg, f.name) != getattr(base, f.name)]
+        if changed:
+            raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
+                             f"{', '.join(RESUMABLE)} may differ")
+    return cfg, cli.resume
+
+
+def _new_run_dir(cfg: TrainConfig) -> str:
+    name = cfg.name or (f"{cfg.task}-{cfg.variant}-s{cfg.seed}-"
+                        f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S-%f')}")
+    run_dir = os.path.join(cfg.out, name)
+    if os.path.exists(os.path.join(run_dir, "config.yaml")):
+        raise ValueError(f"run directory {run_dir} already holds a run; use --resume {run_dir}")
+    os.makedirs(run_dir, exist_ok=True)
+    return run_dir
+
+
+def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
+    """What `symmrl.eval` needs to rebuild the actor."""
+    return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
+            "seeds": cfg.seeds, "seed": cfg.seed, "obs_size": trainer.symmetry.obs.size,
+            "action_size": trainer.symmetry.action.size,
+            "actor_hidden": list(cfg.ppo.actor_hidden), "activation": cfg.ppo.activation,
+            "obs_clip": cfg.ppo.obs_clip, "env": dict(cfg.env)}
+
+
+def build(cfg: TrainConfig):
+    """The env and `Trainer` of a config."""
+    from symmrl.envs import make
+    from symmrl.ppo.train import Trainer
+
+    check_task(cfg.task)
+    env = make(cfg.task, num_envs=cfg.ppo.num_envs, **cfg.env_overrides)
+    return env, Trainer(env, cfg.ppo, cfg.variant)
+
+
+def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None) -> str:
+    """Trains (or continues) a run; returns its directory. ``built``: `build(cfg)`."""
+    from symmrl.ppo.checkpoint import Checkpointer, save_policy
+    from symmrl.ppo.logging import RunLogger
+
+    warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
+    _, trainer = built or build(cfg)
+    run_dir = resume or _new_run_dir(cfg)
+    state = trainer.init_seeds(cfg.seed, cfg.seeds)
+    ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
+    start = 0
+    if resume:
+        state = ckpt.restore(state)
+        start = int(np.max(np.asarray(state.update)))
+    with open(os.path.join(run_dir, "config.yaml"), "w") as f:
+        yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+    total = cfg.num_updates
+    log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress)
+    log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
+              f"updates {start}->{total}")
+    runners: dict[int, Any] = {}
+    u = start
+    try:
+        while u < total:
+            k = min(cfg.updates_per_call, total - u)
+            if cfg.checkpoint_every:  # land exactly on checkpoint steps (same chunks on resume)
+                k = min(k, cfg.checkpoint_every - u % cfg.checkpoint_every)
+            if k not in runners:
+                runners[k] = trainer.runner(k, cfg.seeds)
+            state, metrics = runners[k](state)
+            log.log_updates(u, metrics)
+            u += k
+            if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
+                ckpt.save(u, state)
+        if ckpt.latest_step() != total:
+            ckpt.save(total, state)
+        save_policy(os.path.join(run_dir, "policy"), trainer, state, policy_meta(cfg, trainer))
+    finally:
+        log.close()
+        ckpt.close()
+    print(f"done: {run_dir}", flush=True)
+    return run_dir
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
+    try:
+        cfg, resume = parse_args(argv)
+        built = build(cfg)
+    except (ValueError, KeyError, NotImplementedError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    run(cfg, resume, built)
+    return 0
+
+
+__all__ = [
+    "PPOConfig",
+    "TrainCLI",
+    "TrainConfig",
+    "build",
+    "check_task",
+    "load_yaml_config",
+    "main",
+    "parse_args",
+    "run",
+]
+
+if __name__ == "__main__":
+    sys.exit(main())
