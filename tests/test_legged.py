@@ -1,0 +1,105 @@
+"""Pure parts of symmrl.envs.legged: math, delay buffer, reward terms, curriculum."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from symmrl.envs import legged as lg
+from symmrl.envs.robots import cyberdog2 as cd2
+
+
+def _quat(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return jnp.asarray(np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis]),
+                       jnp.float32)
+
+
+def test_quat_and_heading():
+    q = _quat([0, 0, 1], 0.7)
+    np.testing.assert_allclose(lg.quat_rotate(q, jnp.array([1.0, 0, 0])),
+                               [np.cos(0.7), np.sin(0.7), 0], atol=1e-6)
+    np.testing.assert_allclose(lg.quat_rotate_inv(q, lg.quat_rotate(q, jnp.array([1., 2, 3]))),
+                               [1, 2, 3], atol=1e-5)
+    assert abs(float(lg.heading(q)) - 0.7) < 1e-6
+    # pitched up 80° then yawed: heading is still the yaw
+    qq = _quat([0, 0, 1], -1.2)
+    p = _quat([0, 1, 0], -1.4)
+    w1, v1, w2, v2 = qq[0], qq[1:], p[0], p[1:]
+    prod = jnp.concatenate([jnp.array([w1 * w2 - v1 @ v2]), w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
+    assert abs(float(lg.heading(prod)) + 1.2) < 1e-5
+    # mirror: (w, −x, y, −z) → −heading
+    m = prod * jnp.array([1.0, -1, 1, -1])
+    assert abs(float(lg.heading(m)) - 1.2) < 1e-5
+    assert abs(float(lg.wrap_angle(jnp.array(3 * np.pi / 2))) + np.pi / 2) < 1e-6
+
+
+def test_delay_lag_grows_by_one_and_stance_is_one():
+    q = jnp.asarray(cd2.DEFAULT_ANGLES) + 0.25
+    dl = lg.init_delay(q)
+    np.testing.assert_allclose(dl["buf"], 1.0, atol=1e-6)  # (q − q0)/0.25
+    swing = jnp.array([1.0, 1.0, 1.0, 1.0])  # all feet high: target lag 6
+    outs = []
+    for k in range(8):
+        dl, applied = lg.delay_push(dl, jnp.full(12, 10.0 + k), swing)
+        outs.append(float(applied[0]))
+        assert int(dl["lag"][0]) == min(1 + k + 1, 6)
+    # lag 2 at substep 0: two entries back is still the reset fill (1.0)
+    assert outs[0] == 1.0 and outs[1] == 1.0 and outs[5] == 1.0
+    assert outs[6] == 10.0 and outs[7] == 11.0  # lag 6 reached: action of 6 substeps ago
+    dl, applied = lg.delay_push(dl, jnp.full(12, 99.0), jnp.zeros(4))  # stance: lag 1 at once
+    assert int(dl["lag"][0]) == 1 and float(applied[0]) == 17.0
+
+
+def test_reward_terms_by_hand():
+    t_early, t_late = jnp.array(5), jnp.array(40)
+    flags = jnp.array([1.0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1])
+    assert float(lg.r_collision(flags, t_early)) == 0.0
+    assert float(lg.r_collision(flags, t_late)) == 3.0
+    assert float(lg.r_torque_limits(jnp.array([7.0, -8.0, 5.0]))) == 3.0
+    assert float(lg.r_rear_air(jnp.array([0.0, 0.5]), jnp.array([2.0, 0.0]))) == 2.0
+    assert float(lg.r_rear_air(jnp.array([5.0, 0.5]), jnp.array([2.0, 3.0]))) == 1.0
+    lo, hi = lg.soft_limits(0.95)
+    q = jnp.asarray((lo + hi) / 2).at[0].set(hi[0] + 0.1)
+    assert abs(float(lg.r_dof_pos_limits(q)) - 0.1) < 1e-6
+    assert float(lg.r_lift_up_linear(jnp.array(0.42))) == pytest.approx(1.0)
+    assert float(lg.r_upright(jnp.array(1.0))) == 1.0
+    # upright cosine: body x-axis straight up vs yaw-rotated [0.2, 0, 1]
+    up = _quat([0, 1, 0], -np.pi / 2)
+    c = float(lg.upright_cos(up, (0.2, 0.0, 1.0)))
+    assert abs(c - 1 / np.sqrt(1.04)) < 1e-3
+    feet = jnp.zeros((4, 3)).at[:, 2].set(0.02)
+    assert float(lg.r_foot_shift(feet, feet, jnp.array(1))) < 1e-5
+    moved = feet.at[0, 0].add(-0.3).at[2, 1].add(0.1)
+    assert abs(float(lg.r_foot_shift(moved, feet, jnp.array(1))) - (0.05 + 0.15)) < 1e-5
+    assert float(lg.r_foot_shift(moved, feet, jnp.array(30))) == 0.0
+    # clearance: zero in stance phase (C = 1 near f = 0.25), positive in swing (f = 0.75)
+    z = jnp.array([0.02, 0.02])
+    assert float(lg.r_feet_clearance(z, jnp.array([0.25, 0.25]), t_late)) < 1e-6
+    sw = float(lg.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_late))
+    assert abs(sw - 2 * 0.05**2) < 1e-4
+    assert float(lg.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_early)) == 0.0
+
+
+def test_reward_curriculum_update():
+    done = jnp.array([1.0, 0.0, 1.0])
+    ret = jnp.array([0.5, -9.0, 0.3])
+    cl = jnp.array(0.6)
+    assert abs(float(lg.update_reward_curriculum(cl, jnp.array(400), done, ret)) - 0.8) < 1e-6
+    assert float(lg.update_reward_curriculum(cl, jnp.array(401), done, ret)) == pytest.approx(0.6)  # off-beat
+    assert float(lg.update_reward_curriculum(cl, jnp.array(400), done * 0, ret)) == pytest.approx(0.6)
+    low = jnp.array([0.1, 9.0, 0.1])  # only the ended envs count
+    assert float(lg.update_reward_curriculum(cl, jnp.array(400), done, low)) == pytest.approx(0.6)
+    assert float(lg.update_reward_curriculum(jnp.array(0.9), jnp.array(200), done, ret)) == pytest.approx(1.0)
+    s = lg.curriculum_scales({"a": -2.0, "b": 1.0}, jnp.array(0.6))
+    assert abs(float(s["a"]) + 1.2) < 1e-6 and float(s["b"]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("randomize", [True, False])
+def test_dr_sampling_ranges(randomize):
+    cfg = lg.DRConfig()
+    dr = lg.sample_dr(jax.random.PRNGKey(3), cfg, randomize)
+    assert 1.0 <= float(dr["friction"]) <= 3.0 and float(dr["com"][1]) == 0.0
+    assert dr["damping"].shape == (12,) and bool(jnp.all(dr["frictionloss"] >= 0.03))
+    if not randomize:
+        assert float(dr["friction"]) == 2.0 and float(dr["base_mass"]) == 0.0

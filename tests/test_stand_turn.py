@@ -1,0 +1,249 @@
+"""stand_turn: layout vs spec §4, reset, mirror, curricula; rollouts are `slow` (MJX jit on
+CPU costs ~1–2 min per distinct function, so each slow group shares one jitted rollout)."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import symmrl.envs as E
+from symmrl.envs import legged as lg
+from symmrl.envs.base import State
+from symmrl.envs.robots import cyberdog2 as cd2
+from symmrl.envs.stand_turn import EXTRAS_SPEC, FRAME_SPEC, REWARD_SCALES
+
+
+@pytest.fixture(scope="module")
+def pure():
+    return E.make("stand_turn", randomize=False)
+
+
+@pytest.fixture(scope="module")
+def pure_reset(pure):
+    return jax.jit(pure.reset)
+
+
+def _expected_frame_rep():
+    """Spec §4: negate 1, 4, 6, 8; ρ_Q on 9–20, 21–32, 33–44; swap (45, 46)."""
+    perm, sign = list(range(47)), [1] * 47
+    for i in (1, 4, 6, 8):
+        sign[i] = -1
+    for off in (9, 21, 33):
+        for i in range(12):
+            perm[off + i] = off + cd2.JOINT_REP.perm[i]
+            sign[off + i] = cd2.JOINT_REP.sign[i]
+    perm[45], perm[46] = 46, 45
+    return perm, sign
+
+
+def test_frame_and_critic_rep_match_spec():
+    env = E.make("stand_turn", num_envs=2)
+    assert (env.obs_size, env.critic_obs_size, env.action_size) == (141, 176, 12)
+    perm, sign = _expected_frame_rep()
+    rep = env.symmetry.critic_obs.generators[0]
+    for f in range(3):
+        assert list(rep.perm[47 * f:47 * f + 47]) == [p + 47 * f for p in perm]
+        assert list(rep.sign[47 * f:47 * f + 47]) == sign
+    ext_perm, ext_sign = list(range(141, 176)), [1] * 35
+    for i in (142, 144, 146, 162):
+        ext_sign[i - 141] = -1
+    for off in (149, 152, 155, 158):  # leg swap of the 12 joint frictions, no signs
+        for i in range(3):
+            ext_perm[off + i - 141] = {149: 152, 152: 149, 155: 158, 158: 155}[off] + i
+    for a in range(166, 176, 2):
+        ext_perm[a - 141], ext_perm[a + 1 - 141] = a + 1, a
+    assert list(rep.perm[141:]) == ext_perm and list(rep.sign[141:]) == ext_sign
+    assert env.symmetry.action.generators[0] == cd2.JOINT_REP
+
+
+def test_config_and_registry():
+    env = E.make("stand_turn", randomize=False, eval_turn=float(np.pi / 2), push=False)
+    assert env.config.eval_turn == pytest.approx(np.pi / 2) and not env._push
+    with pytest.raises(E.ConfigError):
+        E.make("stand_turn", no_such_key=1)
+
+
+def test_reset_shapes_and_mirror_of_reset(pure, pure_reset):
+    s = pure_reset(jax.random.PRNGKey(1))
+    assert s.obs.shape == (47,) and s.critic_obs.shape == (82,)
+    assert bool(jnp.all(jnp.isfinite(s.critic_obs)))
+    np.testing.assert_allclose(s.data.qpos[2], 0.11)
+    m = pure.mirror_state(s)
+    frame, extras = pure.observe(m.data, m.info)
+    rho = pure.symmetry.critic_obs
+    np.testing.assert_allclose(jnp.concatenate([frame, extras]), rho(s.critic_obs), atol=1e-6)
+    np.testing.assert_allclose(m.critic_obs, rho(s.critic_obs), atol=0)
+    back = pure.mirror_state(m)  # an involution
+    for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(s)):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_eval_turn_command(pure_reset):
+    env = E.make("stand_turn", randomize=False, eval_turn=float(np.pi / 2))
+    s = jax.jit(env.reset)(jax.random.PRNGKey(2))
+    cmd = s.info["cmd"]
+    assert float(cmd["vx"]) == 0 and float(cmd["vy"]) == 0
+    assert float(cmd["heading"]) == pytest.approx(np.pi / 2, abs=1e-5)
+
+
+def _fake_batch(pure, step, done, ret, track):
+    b = done.shape[0]
+    sh = {"step": jnp.full((b,), step, jnp.int32), "cl": jnp.full((b,), 0.6),
+          "cmd_range": jnp.tile(jnp.array([-0.3, 0.3, 0.0, 0.0]), (b, 1))}
+    info = {"shared": sh, "episode_return": ret, "final_track_lin": track}
+    z = jnp.zeros(b)
+    return State(data=None, obs=z, critic_obs=z, reward=z, terminated=done, truncated=z,
+                 info=info)
+
+
+def test_update_shared_curricula(pure):
+    env = E.make("stand_turn")
+    done = jnp.array([1.0, 0.0, 1.0, 0.0])
+    good = 0.9 * REWARD_SCALES["tracking_lin_vel"] * 0.02 * 1000
+    s = env.update_shared(_fake_batch(env, 1000, done, jnp.array([1.0, -5, 1, -5]),
+                                      jnp.array([good, 0, good, 0])))
+    sh = s.info["shared"]
+    np.testing.assert_allclose(sh["cl"], 0.8, atol=1e-6)
+    np.testing.assert_allclose(sh["cmd_range"], np.tile([-0.5, 0.5, 0, 0], (4, 1)), atol=1e-6)
+    s = env.update_shared(_fake_batch(env, 1001, done, jnp.ones(4), jnp.full(4, good)))
+    np.testing.assert_allclose(s.info["shared"]["cl"], 0.6, atol=1e-6)
+    wide = E.make("stand_turn", widen_vy=True)
+    s = wide.update_shared(_fake_batch(wide, 1000, done, jnp.ones(4), jnp.full(4, good)))
+    np.testing.assert_allclose(s.info["shared"]["cmd_range"][0], [-0.5, 0.5, -0.2, 0.2], 1e-6)
+    s = E.make("stand_turn", curriculum=False).update_shared(
+        _fake_batch(env, 1000, done, jnp.ones(4), jnp.full(4, good)))
+    np.testing.assert_allclose(s.info["shared"]["cl"], 0.6)
+
+
+# --------------------------------------------------------------------------- slow: pure env
+
+
+@pytest.fixture(scope="module")
+def pure_roll(pure):
+    def roll(state, actions):
+        def body(s, a):
+            s = pure.step(s, a)
+            return s, s
+        return jax.lax.scan(body, state, actions)
+    return jax.jit(roll)
+
+
+@pytest.mark.slow
+def test_mirrored_rollouts_stay_mirrored(pure, pure_reset, pure_roll):
+    key = jax.random.PRNGKey(7)
+    ka, kb = jax.random.split(key)
+    s0 = pure_reset(ka)
+    acts = 0.5 * jax.random.normal(kb, (30, 12))
+    s, _ = pure_roll(s0, acts[:10])  # warm up into a non-trivial state
+    m = pure.mirror_state(s)
+    rho, rho_a = pure.symmetry.critic_obs, pure.symmetry.action
+    frame, extras = pure.observe(m.data, m.info)
+    err0 = float(jnp.max(jnp.abs(jnp.concatenate([frame, extras]) - rho(s.critic_obs))))
+    assert err0 < 1e-5
+    _, traj = pure_roll(s, acts[10:])
+    _, mtraj = pure_roll(m, jax.vmap(rho_a)(acts[10:]))
+    err = jnp.max(jnp.abs(mtraj.critic_obs - jax.vmap(rho)(traj.critic_obs)), axis=-1)
+    rerr = jnp.abs(mtraj.reward - traj.reward)
+    print("mirror obs error per step:", np.asarray(err), "initial", err0)
+    print("mirror reward error per step:", np.asarray(rerr))
+    # float32 MJX with contacts: mirrored contact order changes the solver's summation
+    # order, so the two rollouts separate at rounding level and the error grows; after
+    # 20 steps it stays well below the observation noise (0.01–0.05).
+    assert float(err[0]) < 1e-3 and float(jnp.max(err)) < 5e-2
+    assert float(jnp.max(rerr[:5])) < 1e-4
+    # terminations agree
+    np.testing.assert_array_equal(mtraj.terminated, traj.terminated)
+
+
+@pytest.mark.slow
+def test_step_torque_is_delayed_pd_law(pure, pure_reset, pure_roll):
+    """Replays one policy step in C MuJoCo with the PD law and delay written out here."""
+    s0 = pure_reset(jax.random.PRNGKey(3))
+    acts = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (6, 12))
+    s, _ = pure_roll(s0, acts[:5])
+    s1, traj = pure_roll(s, acts[5:6])
+    mj = pure.mj_model
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
+    mj.geom_friction[pure.ids.floor, 0] = cd2.physx_friction(2.0)
+    buf = np.asarray(s.info["delay"]["buf"]).copy()
+    lag = np.asarray(s.info["delay"]["lag"]).copy()
+    fz = np.asarray(s.info["feet_z"]).copy()
+    a = np.asarray(acts[5])
+    for _ in range(4):
+        buf = np.concatenate([buf[1:], a[None]])
+        target_lag = np.repeat(np.where(fz > cd2.FOOT_RADIUS, 6, 1), 3)
+        lag = np.minimum(target_lag, lag + 1)
+        applied = buf[6 - lag, np.arange(12)]
+        q, qd = d.qpos[pure.ids.qadr], d.qvel[pure.ids.dadr]
+        tau = np.clip(30.0 * (cd2.DEFAULT_ANGLES + 0.25 * applied - q) - 3.0 * qd, -12, 12)
+        d.ctrl[:] = tau
+        mujoco.mj_step(mj, d)
+        fz = d.xpos[pure.ids.feet, 2].copy()
+    np.testing.assert_allclose(np.asarray(s1.data.ctrl), tau, atol=2e-2)
+    np.testing.assert_array_equal(np.asarray(s1.info["delay"]["lag"]), lag)
+    np.testing.assert_allclose(np.asarray(s1.data.qpos), d.qpos, atol=2e-3)
+
+
+# --------------------------------------------------------------------------- slow: VecEnv
+
+
+@pytest.fixture(scope="module")
+def vec():
+    return E.make("stand_turn", num_envs=2, episode_length=40)
+
+
+@pytest.fixture(scope="module")
+def vec_roll(vec):
+    def roll(key, scale, blow_at):
+        s = vec.reset(key)
+
+        def body(s, x):
+            i, k = x
+            qvel = s.data.qvel.at[0].set(jnp.where(i == blow_at, jnp.inf, s.data.qvel[0]))
+            s = s.replace(data=s.data.replace(qvel=qvel))
+            a = scale * jax.random.normal(k, (2, 12))
+            s = vec.step(s, a)
+            out = (s.obs, s.critic_obs, s.reward, s.terminated, s.truncated,
+                   s.metrics["nan_resets"], s.info["episode_step"],
+                   sum(v for n, v in s.metrics.items() if n.startswith("reward/")))
+            return s, out
+        n = 200
+        return jax.lax.scan(body, s, (jnp.arange(n), jax.random.split(key, n)))
+    return jax.jit(roll)
+
+
+@pytest.mark.slow
+def test_vec_rollout_finite_deterministic_truncation_nan_guard(vec_roll):
+    key = jax.random.PRNGKey(0)
+    _, out = vec_roll(key, 0.3, -1)
+    obs, cobs, rew, term, trunc, nan, ep, total = out
+    assert obs.shape == (200, 2, 141) and cobs.shape == (200, 2, 176)
+    assert bool(jnp.all(jnp.isfinite(cobs))) and bool(jnp.all(jnp.isfinite(rew)))
+    # reward clipping at ≥ 0: reward = max(Σ scaled terms, 0)
+    assert bool(jnp.all(rew >= 0))
+    np.testing.assert_allclose(rew, jnp.maximum(total, 0.0), atol=1e-6)
+    # truncation only at the limit, never together with termination
+    assert bool(jnp.all(trunc * term == 0))
+    assert bool(jnp.all(jnp.where(trunc > 0, ep == 0, True)))  # auto-reset restarted count
+    # same key → same trajectory
+    _, again = vec_roll(key, 0.3, -1)
+    np.testing.assert_array_equal(again[1], cobs)
+    # NaN guard: env 0 blows up at step 5, terminates and resets; env 1 is unaffected
+    _, blown = vec_roll(key, 0.3, 5)
+    assert float(blown[5][5, 0]) == 1.0 and float(blown[3][5, 0]) == 1.0
+    assert bool(jnp.all(jnp.isfinite(blown[1])))
+    np.testing.assert_array_equal(blown[1][:, 1], cobs[:, 1])
+
+
+@pytest.mark.slow
+def test_vec_truncates_at_limit_with_zero_actions(vec_roll):
+    _, out = vec_roll(jax.random.PRNGKey(5), 0.0, -1)
+    term, trunc, ep = out[3], out[4], out[6]
+    # an env that survives its first 40 steps is truncated exactly at step 40
+    for e in range(2):
+        first_end = int(jnp.argmax((term[:, e] + trunc[:, e]) > 0))
+        if float(trunc[first_end, e]) > 0:
+            assert first_end == 39
+    assert float(jnp.sum(trunc)) > 0 or float(jnp.sum(term)) > 0
