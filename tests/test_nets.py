@@ -29,6 +29,11 @@ K4 = S.Group.klein()
 RTOL = 1e-5
 
 
+def rbg_key(seed: int) -> jax.Array:
+    """A typed "rbg" key: compiles far faster than threefry on 2 shared CPU cores."""
+    return jax.random.key(seed, impl="rbg")
+
+
 # --------------------------------------------------------------------------- helpers
 
 
@@ -122,7 +127,8 @@ def equivariance_error(module, rin, rout, seed, batch=16) -> float:
 @pytest.mark.parametrize("seed", range(4))
 def test_equivariant_mlp_random_c2_reps_random_params(seed):
     rng = np.random.default_rng(seed)
-    gin, gout = random_c2_rep(rng, int(rng.integers(3, 12))), random_c2_rep(rng, int(rng.integers(1, 7)))
+    gin = random_c2_rep(rng, int(rng.integers(3, 12)))
+    gout = random_c2_rep(rng, int(rng.integers(1, 7)))
     net = EquivariantMLP(gin, gout, (8, 6), "elu")  # bare SignedPerms: C2
     err = equivariance_error(net, S.as_rep(gin), S.as_rep(gout), seed)
     assert err < RTOL
@@ -199,7 +205,7 @@ def test_param_counts_known_numbers():
     assert param_counts(ac) == (95_436 + 94_721, 190_872 + 189_441)
 
 
-def _layer_stds(module, x, n_keys=6):
+def _layer_stds(module, x, n_keys=4):
     """Mean over n_keys inits of the std of every layer's pre-activation (one compile)."""
 
     def stds(key):
@@ -209,7 +215,7 @@ def _layer_stds(module, x, n_keys=6):
         names = sorted(k for k in inter if k != "__call__")
         return jnp.stack([jnp.std(inter[k]["__call__"][0]) for k in names])
 
-    keys = jax.random.split(jax.random.PRNGKey(0), n_keys)
+    keys = jax.random.split(rbg_key(0), n_keys)
     return np.asarray(jax.jit(jax.vmap(stds))(keys)).mean(axis=0)
 
 
@@ -314,7 +320,7 @@ def _symmetry():
 @pytest.mark.parametrize("kind", ["mlp", "equivariant"])
 def test_actor_critic_init_vmap_jit(kind):
     ac = make_actor_critic(kind, _symmetry(), (16, 8), (8,), init_std=0.5)
-    seeds = jax.jit(jax.vmap(ac.init))(jax.random.split(jax.random.PRNGKey(2), 2))  # 2 seeds
+    seeds = jax.jit(jax.vmap(ac.init))(jax.random.split(rbg_key(2), 2))  # 2 seeds
     params = jax.tree_util.tree_map(lambda p: p[0], seeds)
     assert set(params) == {"actor", "critic"}
     log_std_name = "log_std" if kind == "mlp" else "log_std_free"
@@ -322,7 +328,8 @@ def test_actor_critic_init_vmap_jit(kind):
     obs = randn(1, 3, 5, 48)
     mean, log_std = jax.jit(ac.actor_apply)(params["actor"], obs)
     assert mean.shape == (3, 5, 12) and log_std.shape == (12,)
-    values = jax.jit(jax.vmap(ac.critic_apply, in_axes=(0, None)))(seeds["critic"], randn(2, 3, 5, 51))
+    critic = jax.jit(jax.vmap(ac.critic_apply, in_axes=(0, None)))
+    values = critic(seeds["critic"], randn(2, 3, 5, 51))
     assert values.shape == (2, 3, 5)
     assert not np.allclose(values[0], values[1])  # the seeds differ
 
@@ -369,7 +376,8 @@ def test_error_non_multiple_width():
 
 
 def test_error_bad_kind():
-    with pytest.raises(ValueError, match="unknown network kind 'cnn'; choose one of: equivariant, mlp"):
+    msg = "unknown network kind 'cnn'; choose one of: equivariant, mlp"
+    with pytest.raises(ValueError, match=msg):
         make_actor_critic("cnn", _symmetry(), (8,), (8,))
 
 

@@ -113,9 +113,9 @@ def test_vmap_over_seeds_and_jit():
 def test_constant_coordinate_is_finite_and_clipped():
     x = jnp.asarray(np.c_[np.random.default_rng(0).standard_normal(32), np.full(32, 4.0)],
                     jnp.float32)
-    stats = update_stats(init_stats(2), x)
+    stats = jax.jit(update_stats)(init_stats(2), x)
     assert float(stats.var[1]) == 0.0
-    y = normalize(stats, jnp.asarray([[0.0, 4.0], [0.0, 4.5]]))
+    y = jax.jit(normalize)(stats, jnp.asarray([[0.0, 4.0], [0.0, 4.5]]))
     assert bool(jnp.all(jnp.isfinite(y)))
     np.testing.assert_array_equal(y[:, 1], [0.0, 10.0])  # 0.5 / 1e-4 clipped to 10
     assert float(jnp.abs(normalize(stats, jnp.asarray([[1e6, 4.0]]), clip=5.0)).max()) == 5.0
