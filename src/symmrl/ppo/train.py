@@ -28,7 +28,7 @@ import optax
 
 from symmrl.nets import make_actor_critic
 from symmrl.normalize import init_stats, normalize, update_stats
-from symmrl.ppo.config import PPOConfig, variant_spec
+from symmrl.ppo.config import PPOConfig, VariantSpec, variant_spec
 from symmrl.ppo.gae import gae, normalize_advantages
 from symmrl.ppo.losses import (
     Batch,
@@ -49,14 +49,15 @@ class Trainer:
     Args:
       env: a `VecEnv` from `symmrl.envs.make(name, num_envs=cfg.num_envs)`.
       cfg: the PPO hyperparameters.
-      variant: ``"ppo"``, ``"aug"`` or ``"eqic"`` (see `symmrl.ppo.config.VARIANTS`).
+      variant: ``"ppo"``, ``"aug"`` or ``"eqic"`` (see `symmrl.ppo.config.VARIANTS`), or a
+        `VariantSpec` directly (e.g. equivariant nets *and* augmentation, for tests).
     """
 
-    def __init__(self, env: Any, cfg: PPOConfig, variant: str):
+    def __init__(self, env: Any, cfg: PPOConfig, variant: str | VariantSpec):
         if getattr(env, "num_envs", cfg.num_envs) != cfg.num_envs:
             raise ValueError(f"env has {env.num_envs} envs, config says {cfg.num_envs}")
         self.env, self.cfg, self.variant = env, cfg, variant
-        self.spec = variant_spec(variant)
+        self.spec = variant if isinstance(variant, VariantSpec) else variant_spec(variant)
         self.symmetry = env.symmetry
         self.ac = make_actor_critic(
             self.spec.nets, self.symmetry, cfg.actor_hidden, cfg.critic_hidden,
@@ -162,7 +163,7 @@ class Trainer:
             lr = adapt_learning_rate(lr, aux["loss/approx_kl"], self.cfg.desired_kl)
         updates, opt_state = self.tx.update(grads, opt_state, params)
         params = optax.apply_updates(params, jax.tree.map(lambda u: -lr * u, updates))
-        aux = {**aux, "opt/grad_norm": optax.global_norm(grads)}
+        aux = {**aux, "opt/grad_norm": optax.tree.norm(grads)}
         return (params, opt_state, lr), aux
 
     def update(self, state: TrainState, key: jax.Array) -> tuple[TrainState, dict]:

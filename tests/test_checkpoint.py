@@ -1,0 +1,67 @@
+"""Checkpoint round trip, keep-last-k, and exact resume on the probe task."""
+
+import csv
+import dataclasses
+import os
+
+import jax
+import numpy as np
+
+from symmrl.ppo.checkpoint import Checkpointer
+from symmrl.ppo.config import PPOConfig, TrainConfig
+from symmrl.train import build, run
+
+TINY = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=2,
+                 actor_hidden=(8,), critic_hidden=(8,), learning_rate=1e-3)
+
+
+def _cfg(tmp_path, name, updates, **kw):
+    return TrainConfig(task="probe", variant="ppo", total_steps=updates * TINY.batch_size,
+                       seed=5, updates_per_call=2, checkpoint_every=2, keep_checkpoints=2,
+                       out=str(tmp_path), name=name, progress=False, ppo=TINY, **kw)
+
+
+def _leaves_equal(a, b):
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    assert len(la) == len(lb)
+    for x, y in zip(la, lb, strict=True):
+        assert np.asarray(x).dtype == np.asarray(y).dtype
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_round_trip_and_keep_last(tmp_path):
+    _, trainer = build(_cfg(tmp_path, "x", 1))
+    state = trainer.init_seeds(0, 1)
+    ck = Checkpointer(str(tmp_path / "ck"), keep=2)
+    for step in (1, 2, 3):
+        ck.save(step, state)
+    assert ck.all_steps() == [2, 3]
+    # a half-written save (orbax writes to a temporary dir, renamed when complete)
+    os.makedirs(tmp_path / "ck" / "4.orbax-checkpoint-tmp-1")
+    ck2 = Checkpointer(str(tmp_path / "ck"), keep=2)
+    assert ck2.latest_step() == 3
+    fresh = trainer.init_seeds(1, 1)
+    _leaves_equal(ck2.restore(fresh), state)
+
+
+def _rows(run_dir):
+    with open(os.path.join(run_dir, "metrics.csv")) as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_time", "sps")}
+                for r in csv.DictReader(f)]
+
+
+def test_resume_reproduces_uninterrupted_run(tmp_path):
+    full = run(_cfg(tmp_path, "full", 4))
+    part_cfg = _cfg(tmp_path, "part", 2)
+    part = run(part_cfg)
+    resumed = run(dataclasses.replace(part_cfg, total_steps=4 * TINY.batch_size), resume=part)
+    assert resumed == part
+    _, trainer = build(part_cfg)
+    target = trainer.init_seeds(0, 1)
+    a = Checkpointer(os.path.join(full, "checkpoints")).restore(target)
+    b = Checkpointer(os.path.join(part, "checkpoints")).restore(target)
+    assert int(a.update) == int(b.update) == 4
+    _leaves_equal(a, b)  # params, optimiser, normalisers, env state, key: bit for bit
+    assert _rows(full) == _rows(part)
+    assert len(_rows(part)) == 4
+    assert os.path.exists(os.path.join(part, "policy", "policy.yaml"))
