@@ -111,11 +111,12 @@ def _settle(model, q_init, z, target, seconds):
 
 def test_stands_and_sits_under_pd(model):
     """The PD servos hold both poses; the robot rests on its four feet only."""
-    stand, touching = _settle(model, cd.DEFAULT_ANGLES, 0.27, cd.DEFAULT_ANGLES, 1.0)
-    assert stand.qpos[2] == pytest.approx(0.246, abs=3e-3)
+    stand, touching = _settle(model, cd.DEFAULT_ANGLES, 0.27, cd.DEFAULT_ANGLES, 2.0)
+    # 0.259 m geometrically; the joints give ~0.06 rad under load (Kp = 30)
+    assert stand.qpos[2] == pytest.approx(0.2458, abs=3e-3)
     assert touching == set(cd.FOOT_NAMES) and np.abs(stand.qvel).max() < 0.05
     sit, touching = _settle(model, cd.SIT_ANGLES, cd.SIT_BASE_HEIGHT, cd.SIT_ANGLES, 1.0)
-    assert sit.qpos[2] == pytest.approx(0.108, abs=3e-3)  # pushed out of the floor
+    assert sit.qpos[2] == pytest.approx(0.108, abs=3e-3)  # feet pushed out of the floor
     assert touching == set(cd.FOOT_NAMES) and abs(sit.qpos[3]) > 0.999
 
 

@@ -150,7 +150,7 @@ def robot_xml() -> str:
 <mujoco model="cyberdog2">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
 
-  <option timestep="0.005" iterations="4" ls_iterations="6" integrator="implicitfast"/>
+  <option timestep="0.005" iterations="2" ls_iterations="4" integrator="implicitfast"/>
 
   <default>
     <default class="cyberdog2">
