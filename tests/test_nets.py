@@ -170,6 +170,15 @@ def test_dof_equals_character_formula():
         assert tying(rout, rin).n_free == dim
 
 
+def test_forced_zero_layer():
+    """Invariant inputs cannot produce a sign-flipped output: no free parameters at all."""
+    net = EquivariantMLP(S.invariant(2), S.negated(1), ())
+    x = randn(0, 4, 2)
+    shapes = jax.eval_shape(net.init, jax.random.PRNGKey(0), x)
+    assert count_params(shapes) == 0
+    np.testing.assert_array_equal(jax.jit(net.apply)(random_params(net, x), x), 0.0)
+
+
 def test_history_tiled_stand_turn_rep():
     frame = S.SignedPerm.concat([
         S.polar_vector(), S.polar_vector(), S.SignedPerm([0, 1, 2], [-1, 1, -1]),

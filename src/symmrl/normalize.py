@@ -18,6 +18,9 @@ the bit, not only up to rounding; the parallel (Chan/Welford) merge is elementwi
 sign-symmetric, so the running statistics stay exactly symmetric across updates, and
 normalize(ρx) == ρ normalize(x) holds exactly in float32.
 
+``count`` is float32 like the rest: exact up to 2**24 samples; beyond that increments
+round, but the merge weight n/total stays accurate to ~1e-7 relative, which is harmless.
+
 Everything is float32, jit-able (pass ``rep`` statically, e.g. via functools.partial or
 ``static_argnames``) and works under jax.vmap (e.g. several seeds).
 """
