@@ -4,7 +4,8 @@ import mujoco
 import pytest
 
 from symmrl.envs.mirror_check import check_mirror
-from symmrl.envs.robots import asset_path, cyberdog2 as cd
+from symmrl.envs.robots import asset_path
+from symmrl.envs.robots import cyberdog2 as cd
 from symmrl.symmetry import SignedPerm, quadruped_joints
 
 

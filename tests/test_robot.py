@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from symmrl.envs.robots import asset_path, cyberdog2 as cd
+from symmrl.envs.robots import asset_path
+from symmrl.envs.robots import cyberdog2 as cd
 
 
 @pytest.fixture(scope="module")

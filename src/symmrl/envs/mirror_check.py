@@ -294,7 +294,7 @@ def check_mirror(mj_model: mujoco.MjModel, tol: float = 1e-6) -> MirrorReport:
     if all(j in c.joint_pairs and c.joint_pairs[j][0] in index for j in actuated):
         rep = SignedPerm([index[c.joint_pairs[j][0]] for j in actuated],
                          [c.joint_pairs[j][1] for j in actuated])
-    name = lambda objtype, i: _name(m, objtype, i)  # noqa: E731
+    name = lambda objtype, i: _name(m, objtype, i)
     return MirrorReport(
         issues=tuple(c.issues),
         body_pairs={name(mujoco.mjtObj.mjOBJ_BODY, a): name(mujoco.mjtObj.mjOBJ_BODY, b)
