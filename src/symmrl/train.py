@@ -188,6 +188,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg, resume = parse_args(argv)
         built = build(cfg)
+    except SystemExit as e:  # tyro: --help (0) or a parse / validation error (2)
+        return int(e.code or 0)
     except (ValueError, KeyError, NotImplementedError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {msg}", file=sys.stderr)

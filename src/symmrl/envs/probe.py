@@ -26,7 +26,7 @@ from symmrl.envs import registry
 from symmrl.envs.base import Env, State
 from symmrl.symmetry import MDPSymmetry, ObsSpec, SignedPerm, Term, invariant
 
-__all__ = ["ProbeConfig", "Probe", "make_env"]
+__all__ = ["Probe", "ProbeConfig", "make_env"]
 
 _XY = SignedPerm([0, 1], [1, -1])  # a planar polar vector under y → −y
 
@@ -117,7 +117,7 @@ class Probe(Env):
                              metrics={"reward/goal": reward, "distance": dist})
 
     def mirror_state(self, state: State) -> State:
-        flip = lambda x: x * jnp.array([1.0, -1.0])  # noqa: E731
+        flip = lambda x: x * jnp.array([1.0, -1.0])
         data = {k: flip(state.data[k]) for k in ("p", "v", "goal")}
         return state.replace(data=data, obs=self.symmetry.obs(state.obs),
                              critic_obs=self.symmetry.critic_obs(state.critic_obs))

@@ -17,6 +17,7 @@ import os
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import orbax.checkpoint as ocp
 import yaml
 
@@ -67,10 +68,16 @@ def save_policy(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) 
     directory = os.path.abspath(directory)
     tree = {"obs_stats": state.obs_stats, "actor": state.params["actor"]}
     if trainer.ac.kind != "mlp":
-        export = lambda p: trainer.ac.export_dense(p)[1]["actor"]
+        def export(params):
+            return trainer.ac.export_dense(params)[1]["actor"]
+
         seeds = meta.get("seeds", 1)
-        tree["dense_actor"] = jax.vmap(export)(state.params) if seeds > 1 else export(
-            state.params)
+        if seeds > 1:  # export_dense works on concrete arrays: one seed at a time
+            per_seed = [export(jax.tree.map(lambda x, i=i: x[i], state.params))
+                        for i in range(seeds)]
+            tree["dense_actor"] = jax.tree.map(lambda *xs: jnp.stack(xs), *per_seed)
+        else:
+            tree["dense_actor"] = export(state.params)
     ckpt = ocp.StandardCheckpointer()
     ckpt.save(os.path.join(directory, "params"), tree, force=True)
     ckpt.wait_until_finished()

@@ -1,0 +1,28 @@
+# Door pushing, reference hyperparameters (spec §5). The door task is not implemented yet.
+# Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
+task: door
+total_steps: 3932160000    # 20000 iterations x 8192 envs x 24 steps
+seed: 13
+updates_per_call: 10
+checkpoint_every: 500
+ppo:
+  num_envs: 8192
+  num_steps: 24
+  num_epochs: 5
+  num_minibatches: 4        # minibatch 49152
+  permutation: update       # one shuffle per update, shared by all epochs
+  learning_rate: 2.5e-4
+  lr_schedule: fixed        # desired_kl 0.005 unused
+  desired_kl: 0.005
+  clip_eps: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  value_coef: 1.0
+  clip_value_loss: true
+  entropy_coef: 0.01
+  max_grad_global_norm: 1.0
+  actor_hidden: [256, 256, 256]
+  critic_hidden: [256, 256, 256]
+  activation: elu
+  init_std: 1.0
+env: {}

@@ -1,0 +1,28 @@
+# Slope walking, reference hyperparameters (spec §5). The slope task is not implemented yet.
+# Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
+task: slope
+total_steps: 5898240000    # 30000 iterations x 8192 envs x 24 steps
+seed: 13
+updates_per_call: 10
+checkpoint_every: 500
+ppo:
+  num_envs: 8192
+  num_steps: 24
+  num_epochs: 5
+  num_minibatches: 4        # minibatch 49152
+  permutation: update       # one shuffle per update, shared by all epochs
+  learning_rate: 6.0e-5
+  lr_schedule: fixed        # desired_kl 0.005 unused
+  desired_kl: 0.005
+  clip_eps: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+  value_coef: 1.0
+  clip_value_loss: true
+  entropy_coef: 0.01
+  max_grad_global_norm: 1.0
+  actor_hidden: [512, 256, 128]
+  critic_hidden: [512, 256, 128]
+  activation: elu
+  init_std: 1.0
+env: {}

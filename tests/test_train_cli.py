@@ -1,0 +1,127 @@
+"""The train and eval commands: --help, error messages, smoke runs (probe; stand_turn slow)."""
+
+import glob
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from symmrl import eval as ev
+from symmrl import train
+
+TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
+        "--actor-hidden", "8", "--critic-hidden", "8", "--no-progress", "--updates-per-call", "2"]
+
+
+def _flat(text):
+    """Error text without tyro's box drawing and line wrapping."""
+    return " ".join(text.replace("│", " ").split())
+
+
+def test_help_lists_tasks_variants_and_options(capsys):
+    assert train.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for word in ("probe", "stand_turn", "ppo", "aug", "eqic", "--num-envs", "--total-steps",
+                 "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm"):
+        assert word in out, word
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--task", "stand-turn"], "unknown task 'stand-turn'; choose one of:"),
+    (["--task", "probe", "--num-envs", "-3"], "num_envs must be a positive integer"),
+    (["--task", "probe", "--num-envs", "5", "--num-steps", "3", "--num-minibatches", "4"],
+     "not divisible by num_minibatches"),
+    (["--task", "probe", "--gamma", "1.5"], "gamma must lie in [0, 1]"),
+    (["--config", "nope.yaml"], "no such file"),
+])
+def test_bad_values_are_clear_errors(argv, message, capsys):
+    assert train.main(argv) == 2
+    assert message in _flat(capsys.readouterr().err)
+
+
+def test_unknown_variant_names_choices(capsys):
+    assert train.main(["--variant", "eqi"]) == 2
+    err = _flat(capsys.readouterr().err)
+    assert "ppo" in err and "eqic" in err
+
+
+def test_unknown_yaml_key(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump({"task": "probe", "ppo": {"learning_rat": 1e-3}}))
+    assert train.main(["--config", str(p)]) == 2
+    err = _flat(capsys.readouterr().err)
+    assert "learning_rat" in err and "learning_rate" in err
+
+
+def test_unknown_env_override(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump({"task": "probe", "env": {"episode_lenght": 5}}))
+    assert train.main(["--config", str(p), *TINY]) == 2
+    assert "episode_lenght" in _flat(capsys.readouterr().err)
+
+
+def test_presets_parse():
+    for path in sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "configs",
+                                              "*.yaml"))):
+        cfg = train.load_yaml_config(path)
+        assert cfg.ppo.batch_size % cfg.ppo.num_minibatches == 0
+
+
+def test_probe_cli_smoke_and_eval(tmp_path, capsys):
+    cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
+    argv = ["--config", cfg_path, "--variant", "eqic", "--total-steps", "128", "--seeds", "2",
+            "--out", str(tmp_path), "--name", "run", *TINY]
+    assert train.main(argv) == 0
+    run = tmp_path / "run"
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    assert cfg["task"] == "probe" and cfg["ppo"]["num_envs"] == 8 and cfg["seeds"] == 2
+    rows = (run / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 4 * 2  # header + 4 updates x 2 seeds
+    assert os.path.exists(run / "policy" / "policy.yaml")
+    assert glob.glob(str(run / "tb" / "events*"))
+    capsys.readouterr()
+    assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "return" in out
+    res = json.loads((run / "eval.json").read_text())
+    assert res["summary"]["all"]["return"]["n"] == 2
+    # resuming with a changed hyperparameter is refused
+    assert train.main(["--resume", str(run), "--learning-rate", "0.5"]) == 2
+    assert "cannot change ppo" in _flat(capsys.readouterr().err)
+
+
+def test_episode_metrics_hand_worked():
+    # 1 env, 6 steps of dt = 1 s: episode A = steps 1..3 (truncated), B = 1..3 (terminated)
+    he = np.array([[9.0], [1.0], [3.0], [9.0], [2.0], [4.0]])
+    power = np.array([[1.0], [1.0], [2.0], [0.0], [3.0], [3.0]])
+    speed = np.array([[0.5], [0.5], [1.0], [1.0], [1.0], [1.0]])
+    upright = np.array([[1.0], [1.0], [1.0], [0.0], [1.0], [1.0]])
+    step = np.array([[1], [2], [3], [1], [2], [3]])
+    done = np.array([[0], [0], [1], [0], [0], [1]], float)
+    term = np.array([[0], [0], [0], [0], [0], [1]], float)
+    m = ev.episode_metrics({"eval/heading_error": he, "eval/pos_power": power,
+                            "eval/speed_xy": speed, "eval/upright": upright},
+                           step, done, term, dt=1.0, settle_s=2.0)
+    assert m["episodes"] == 2
+    np.testing.assert_allclose(m["heading_error"], (2.0 + 3.0) / 2)  # means of (1,3), (2,4)
+    np.testing.assert_allclose(m["cot"], (4.0 / 2.0 + 6.0 / 3.0) / 2)
+    np.testing.assert_allclose(m["upright_frac"], (1.0 + 2.0 / 3.0) / 2)
+    np.testing.assert_allclose(m["terminated_frac"], 0.5)
+    np.testing.assert_allclose(ev.rsi(0.3, 0.2), 0.4)
+
+
+@pytest.mark.slow
+def test_stand_turn_cli_smoke(tmp_path):
+    argv = ["--task", "stand_turn", "--variant", "eqic", "--total-steps", "192",
+            "--out", str(tmp_path), "--name", "st", "--actor-hidden", "16", "--critic-hidden",
+            "16", "--num-envs", "8", "--num-steps", "8", "--num-minibatches", "2",
+            "--num-epochs", "1", "--no-progress", "--updates-per-call", "3"]
+    assert train.main(argv) == 0
+    run = tmp_path / "st"
+    assert os.path.exists(run / "policy" / "policy.yaml")
+    assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1",
+                    "--settle-s", "0"]) == 0
+    res = json.loads((run / "eval.json").read_text())
+    assert set(res["summary"]) == {"left", "right", "rsi"}
