@@ -251,8 +251,15 @@ def physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array, delay: dic
                  motor: dict, feet_z: jax.Array, ids: RobotIds, n_substeps: int):
     """Runs the substeps of one policy step with the delayed PD law.
 
+    The CyberDog2 actuators are MuJoCo ``<position>`` servos (kp 30, kv 3, forcerange
+    ±12; `cyberdog2.set_pd_gains` writes Kp·kp_f, Kd·kd_f), so ``ctrl`` is the joint
+    *target* ``q0 + 0.25·a_delayed`` and each ``mjx.step`` evaluates
+    ``τ = clip(Kp kp_f (target − q) − Kd kd_f q̇, ±12)`` with that substep's q, q̇
+    (``actuator_force``); ``implicitfast`` integrates the kv term implicitly.
+
     Args:
-      model: this env's (randomized) model. data: physics state.
+      model: this env's (randomized) model; the gains of ``motor`` are written here.
+      data: physics state.
       action: ``[12]`` policy action. delay: `init_delay` state. motor: gain factors.
       feet_z: ``[4]`` foot heights known before the first substep (MJX computes body
         positions at the start of each ``mjx.step``, so they lag the state by one substep).
@@ -261,13 +268,14 @@ def physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array, delay: dic
       (data, delay, feet_z, aux) with aux = {"tau": last substep torques [12],
       "pos_power": Σ_substeps Σ_joints relu(τ·q̇) [], "applied": last applied action}.
     """
+    model = cd2.set_pd_gains(model, motor["kp_f"], motor["kd_f"])
 
     def sub(carry, _):
         d, dl, fz = carry
         dl, applied = delay_push(dl, action, fz)
-        q, qd = d.qpos[ids.qadr], d.qvel[ids.dadr]
-        tau = cd2.pd_torque(cd2.joint_targets(applied), q, qd, motor["kp_f"], motor["kd_f"])
-        d = mjx.step(model, d.replace(ctrl=tau))
+        qd = d.qvel[ids.dadr]
+        d = mjx.step(model, d.replace(ctrl=cd2.joint_targets(applied)))
+        tau = d.actuator_force  # the PD law at this substep's (q, q̇), clipped
         fz = d.xpos[ids.feet, 2]
         return (d, dl, fz), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
 
@@ -294,7 +302,7 @@ def r_feet_slip(foot_vxy: jax.Array, foot_wz: jax.Array, foot_h: jax.Array) -> j
 
 def r_collision(flags: jax.Array, t: jax.Array) -> jax.Array:
     """Number of penalised bodies in contact (|F| > 0.1), only after the first 30 steps."""
-    return jnp.sum(flags) * (t > 30)
+    return jnp.sum(flags) * (t > 30).astype(flags.dtype)
 
 
 def r_torque_limits(tau: jax.Array, soft: float = 6.0) -> jax.Array:
@@ -304,7 +312,8 @@ def r_torque_limits(tau: jax.Array, soft: float = 6.0) -> jax.Array:
 def r_rear_air(rear_foot_fz: jax.Array, rear_calf_fz: jax.Array) -> jax.Array:
     """1[both rear feet unloaded] + #rear calves loaded while their foot is not."""
     foot_air = rear_foot_fz < 1.0
-    return jnp.all(foot_air) + jnp.sum((rear_calf_fz >= 1.0) & foot_air)
+    n = jnp.all(foot_air) + jnp.sum((rear_calf_fz >= 1.0) & foot_air)
+    return n.astype(rear_foot_fz.dtype)
 
 
 def r_action_rate(a: jax.Array, a_prev: jax.Array) -> jax.Array:
@@ -338,7 +347,7 @@ def r_dof_pos_limits(q: jax.Array) -> jax.Array:
 
 def upright_cos(quat: jax.Array, upright_vec: Sequence[float]) -> jax.Array:
     """cos between the body x-axis (world) and the yaw-rotated ``upright_vec``."""
-    u = jnp.asarray(upright_vec, jnp.float32)
+    u = jnp.asarray(upright_vec, quat.dtype)
     u = quat_rotate(yaw_quat(quat), u / jnp.linalg.norm(u))
     return jnp.dot(quat_rotate(quat, jnp.array([1.0, 0.0, 0.0])), u)
 
@@ -384,7 +393,7 @@ def r_feet_clearance(rear_z: jax.Array, rear_phase: jax.Array, t: jax.Array,
 
 def curriculum_scales(scales: dict[str, float], cl: jax.Array) -> dict[str, jax.Array]:
     """Negative scales multiplied by the curriculum factor ``cl``; positive unchanged."""
-    return {k: (s * cl if s < 0 else jnp.asarray(s, jnp.float32)) for k, s in scales.items()}
+    return {k: (s * cl if s < 0 else jnp.asarray(s, float)) for k, s in scales.items()}
 
 
 def update_reward_curriculum(cl: jax.Array, step: jax.Array, done: jax.Array,

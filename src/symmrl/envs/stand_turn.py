@@ -209,7 +209,7 @@ class StandTurn(Env):
         qvel = jax.random.uniform(ks[1], (self.mj_model.nv,), minval=-0.1, maxval=0.1)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
         shared = {"step": jnp.zeros((), jnp.int32),
-                  "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, jnp.float32),
+                  "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, float),
                   "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
         info = {
             "key": ks[2], "t": jnp.zeros((), jnp.int32), "clock": jnp.zeros(()),
@@ -269,7 +269,7 @@ class StandTurn(Env):
         # contacts (last substep) and feet (positions at the start of the last substep)
         force = lg.contact_forces(model, data, ids)
         fnorm = jnp.linalg.norm(force, axis=-1)
-        contacts = (fnorm[self._contact_idx] > 0.1).astype(jnp.float32)
+        contacts = (fnorm[self._contact_idx] > 0.1).astype(fnorm.dtype)
         feet = data.xpos[ids.feet]
         cvel = data.cvel[ids.feet]
         off = feet - data.subtree_com[ids.trunk]
@@ -319,7 +319,7 @@ class StandTurn(Env):
         metrics.update({
             "eval/heading_error": jnp.abs(err_h), "eval/pos_power": aux["pos_power"],
             "eval/speed_xy": jnp.linalg.norm(qvel[0:2]),
-            "eval/upright": (c > 0.9).astype(jnp.float32), "eval/rear_height": z,
+            "eval/upright": (c > 0.9).astype(c.dtype), "eval/rear_height": z,
         })
 
         ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
@@ -336,7 +336,7 @@ class StandTurn(Env):
             data = data.replace(qvel=jnp.where(kick, lg.push(k_push, qvel, cfg.push_vel), qvel))
         return state.replace(
             data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
-            terminated=terminated.astype(jnp.float32), truncated=jnp.zeros(()),
+            terminated=terminated.astype(reward.dtype), truncated=jnp.zeros(()),
             info=new_info, metrics=metrics)
 
     # ------------------------------------------------------------------ curricula
