@@ -3,8 +3,9 @@
 `Checkpointer` wraps an orbax ``CheckpointManager``: each save is written to a temporary
 directory and renamed into place when complete (orbax's atomic finalize), so a crash
 never leaves a checkpoint that restores wrongly; only the last ``keep`` are kept.
-Restoring needs a target of the same structure (``jax.eval_shape`` of the init), which
-also restores dtypes and the leading seed / env axes.
+Restoring needs a target of the same structure (e.g. a fresh init), which also gives
+dtypes, the leading seed / env axes and the (unsaved) zero-size leaves of ``mjx.Data``;
+the state is stored as a flat dict of its non-empty leaves.
 
 `save_policy` writes what deployment needs: the actor's observation normaliser and
 actor parameters (for ``eqic`` also the equivalent dense MLP actor, ``export_dense``),
@@ -18,6 +19,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
 import yaml
 
@@ -35,7 +37,7 @@ class Checkpointer:
 
     def save(self, step: int, state: Any) -> None:
         """Writes ``state`` as checkpoint ``step`` (blocking; atomic rename at the end)."""
-        self.manager.save(int(step), args=ocp.args.StandardSave(state), force=True)
+        self.manager.save(int(step), args=ocp.args.StandardSave(_pack(state)), force=True)
         self.manager.wait_until_finished()
 
     def latest_step(self) -> int | None:
@@ -53,11 +55,25 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")
-        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
-        return self.manager.restore(int(step), args=ocp.args.StandardRestore(abstract))
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _pack(target))
+        packed = self.manager.restore(int(step), args=ocp.args.StandardRestore(abstract))
+        return _unpack(packed, target)
 
     def close(self) -> None:
         self.manager.close()
+
+
+def _pack(tree: Any) -> dict[str, Any]:
+    """Flat ``{index: leaf}`` without zero-size leaves (orbax refuses them; mjx.Data has some)."""
+    leaves = jax.tree.leaves(tree)
+    return {f"{i:05d}": x for i, x in enumerate(leaves) if np.size(x) > 0}
+
+
+def _unpack(packed: dict[str, Any], target: Any) -> Any:
+    """The inverse of `_pack`, with zero-size leaves (and the structure) from ``target``."""
+    leaves, treedef = jax.tree.flatten(target)
+    out = [packed.get(f"{i:05d}", x) for i, x in enumerate(leaves)]
+    return jax.tree.unflatten(treedef, out)
 
 
 def save_policy(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) -> None:
