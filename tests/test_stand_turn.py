@@ -1,11 +1,15 @@
-"""stand_turn: layout vs spec §4, reset, mirror, curricula; rollouts are `slow` (MJX jit on
-CPU costs ~1–2 min per distinct function, so each slow group shares one jitted rollout)."""
+"""stand_turn: layout vs spec §4, reset, mirror, curricula, PD law replay, mirrored
+rollouts. MJX jit on CPU costs ~15 s–2 min per distinct function, so the pure-env
+rollouts share one jitted step and the VecEnv tests one jitted rollout."""
+
+import copy
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 
 import symmrl.envs as E
 from symmrl.envs import legged as lg
@@ -116,80 +120,159 @@ def test_update_shared_curricula(pure):
     np.testing.assert_allclose(s.info["shared"]["cl"], 0.6)
 
 
-# --------------------------------------------------------------------------- slow: pure env
+# --------------------------------------------------------------------------- rollouts: pure env
+# One jitted step (~15 s to compile on CPU) shared by every pure-env rollout below.
 
 
 @pytest.fixture(scope="module")
-def pure_roll(pure):
-    def roll(state, actions):
-        def body(s, a):
-            s = pure.step(s, a)
-            return s, s
-        return jax.lax.scan(body, state, actions)
-    return jax.jit(roll)
+def pure_step(pure):
+    return jax.jit(pure.step)
 
 
-@pytest.mark.slow
-def test_mirrored_rollouts_stay_mirrored(pure, pure_reset, pure_roll):
-    key = jax.random.PRNGKey(7)
+def _roll(step, state, actions):
+    """Python loop over the jitted step: (final state, stacked per-step states)."""
+    out = []
+    for a in actions:
+        state = step(state, a)
+        out.append(state)
+    return state, jax.tree.map(lambda *x: jnp.stack(x), *out)
+
+
+def _mirror_errors(pure, step, key, warmup, steps):
     ka, kb = jax.random.split(key)
-    s0 = pure_reset(ka)
-    acts = 0.5 * jax.random.normal(kb, (30, 12))
-    s, _ = pure_roll(s0, acts[:10])  # warm up into a non-trivial state
+    acts = 0.5 * jax.random.normal(kb, (warmup + steps, 12))
+    s, _ = _roll(step, pure.reset(ka), acts[:warmup])  # into a non-trivial state
     m = pure.mirror_state(s)
     rho, rho_a = pure.symmetry.critic_obs, pure.symmetry.action
     frame, extras = pure.observe(m.data, m.info)
     err0 = float(jnp.max(jnp.abs(jnp.concatenate([frame, extras]) - rho(s.critic_obs))))
-    assert err0 < 1e-5
-    _, traj = pure_roll(s, acts[10:])
-    _, mtraj = pure_roll(m, jax.vmap(rho_a)(acts[10:]))
+    _, traj = _roll(step, s, acts[warmup:])
+    _, mtraj = _roll(step, m, jax.vmap(rho_a)(acts[warmup:]))
     err = jnp.max(jnp.abs(mtraj.critic_obs - jax.vmap(rho)(traj.critic_obs)), axis=-1)
     rerr = jnp.abs(mtraj.reward - traj.reward)
-    print("mirror obs error per step:", np.asarray(err), "initial", err0)
-    print("mirror reward error per step:", np.asarray(rerr))
-    # Measured (CPU, float32, random actions 0.5·N(0, 1)): 5e-7 initially, ~6e-5 for
-    # steps 1–5, then growth of ~2.5× per step (3.6e-3 at step 6, 0.23 at step 10) and
-    # contact flags (0/1) flipping after ~10 steps. Mirrored contacts are solved in a
-    # permuted order, so rounding differs from the first substep; flailing random
-    # actions make and break contacts, which amplifies it. We therefore require
-    # agreement to 1e-3 over the first 5 steps (≥ 15× the measured error) and report the
-    # rest. NB: growth this fast is not proven to be rounding alone (see the report).
-    assert float(jnp.max(err[:5])) < 1e-3
-    assert float(jnp.max(rerr[:5])) < 1e-4
-    np.testing.assert_array_equal(mtraj.terminated[:5], traj.terminated[:5])
+    return err0, np.asarray(err), np.asarray(rerr), traj, mtraj
+
+
+# Tolerances (random actions 0.5·N(0, 1), contacts made and broken every few steps).
+# float64 MJX: obs(mirror(s)) = ρ obs(s) to 4e-16 and the mirrored rollout stays within
+# 1e-14 for 20 steps, so the env (model, contacts, delay, DR, clock, commands) is exactly
+# symmetric and float32 differences are rounding only. float32 (measured): 5e-7 at step 0,
+# ≤ 1.1e-6 to step 5, ≤ 2e-6 to step 10, ≤ 6e-6 to step 20 (slow growth, no chaos).
+# Bounds: 1e-5 up to 5 steps, 1e-4 up to 20 (≥ 10× the measured error; the old
+# control bug, torque fed to the position servos, gave 0.23 at step 10).
+def _check_mirror(err0, err, rerr, traj, mtraj, tol):
+    print("mirror obs error per step:", err, "initial", err0)
+    assert err0 < 2e-6
+    assert float(np.max(err)) < tol
+    assert float(np.max(rerr)) < tol
+    np.testing.assert_array_equal(mtraj.terminated, traj.terminated)
+    contacts_rep = EXTRAS_SPEC.term("contacts").rep
+    np.testing.assert_array_equal(mtraj.info["contacts"], jax.vmap(contacts_rep)(traj.info["contacts"]))
+
+
+def test_mirrored_rollouts_stay_mirrored_short(pure, pure_step):
+    """Default-suite variant: 5 mirrored steps after 3 warm-up steps."""
+    _check_mirror(*_mirror_errors(pure, pure_step, jax.random.PRNGKey(7), 3, 5), tol=1e-5)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="open: C-MuJoCo replay disagrees with the MJX step's last-substep "
-                   "torque (|diff| up to 23 N m); cause not yet found (replay or env bug)",
-                   strict=False)
-def test_step_torque_is_delayed_pd_law(pure, pure_reset, pure_roll):
-    """Replays one policy step in C MuJoCo with the PD law and delay written out here."""
-    s0 = pure_reset(jax.random.PRNGKey(3))
+def test_mirrored_rollouts_stay_mirrored(pure, pure_step):
+    _check_mirror(*_mirror_errors(pure, pure_step, jax.random.PRNGKey(7), 10, 20), tol=1e-4)
+
+
+_X64_SCRIPT = """
+import jax
+jax.config.update("jax_enable_x64", True)
+import sys, numpy as np
+sys.path.insert(0, {here!r})
+import symmrl.envs as E
+from test_stand_turn import _mirror_errors
+pure = E.make("stand_turn", randomize=False)
+err0, err, rerr, traj, mtraj = _mirror_errors(pure, jax.jit(pure.step), jax.random.PRNGKey(7),
+                                              10, 20)
+assert traj.critic_obs.dtype == np.float64
+print("X64", err0, float(np.max(err)), float(np.max(rerr)))
+"""
+
+
+@pytest.mark.slow
+def test_mirrored_rollouts_float64_exact():
+    """float64 MJX (own process: x64 is global): symmetric to rounding for 20 steps."""
+    import os
+    import subprocess
+    import sys
+    here = os.path.dirname(os.path.abspath(__file__))
+    out = subprocess.run([sys.executable, "-c", _X64_SCRIPT.format(here=here)],
+                         capture_output=True, text=True, timeout=900)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("X64")]
+    assert out.returncode == 0 and line, out.stderr[-3000:]
+    err0, err, rerr = map(float, line[0].split()[1:])
+    print("float64 mirror errors: initial", err0, "max obs", err, "max reward", rerr)
+    assert err0 < 1e-12 and err < 1e-10 and rerr < 1e-10
+
+
+@pytest.mark.slow
+def test_step_torque_is_delayed_pd_law(pure, pure_step):
+    """Replays one policy step with the PD law and the delay written out here in numpy.
+
+    Physics is the same MJX step (on the nominal model with the gains written here), so
+    the env's substep loop, delay buffer, lags, gains and ctrl assignment are compared
+    alone; C MuJoCo checks at every substep that the servos' ``actuator_force`` is the
+    law ``clip(Kp kp_f (target − q) − Kd kd_f q̇, ±12)`` at that substep's q, q̇.
+    """
+    s0 = pure.reset(jax.random.PRNGKey(3))
     acts = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (6, 12))
-    s, _ = pure_roll(s0, acts[:5])
-    s1, traj = pure_roll(s, acts[5:6])
-    mj = pure.mj_model
-    d = mujoco.MjData(mj)
-    d.qpos[:], d.qvel[:] = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
+    s, _ = _roll(pure_step, s0, acts[:5])
+    kp, kd = np.linspace(0.8, 1.2, 12), np.linspace(1.2, 0.8, 12)[::-1].copy()
+    kd = np.roll(kd, 5)  # not mirror-symmetric, not monotone
+    s = s.replace(info={**s.info, "motor": {"kp_f": jnp.asarray(kp, jnp.float32),
+                                            "kd_f": jnp.asarray(kd, jnp.float32)}})
+    s1 = pure_step(s, acts[5])
+
+    gain = np.array(pure._nominal_model.actuator_gainprm)
+    bias = np.array(pure._nominal_model.actuator_biasprm)
+    gain[:, 0], bias[:, 1], bias[:, 2] = 30.0 * kp, -30.0 * kp, -3.0 * kd
+    model = pure._nominal_model.replace(actuator_gainprm=jnp.asarray(gain),
+                                        actuator_biasprm=jnp.asarray(bias))
+    mj = copy.deepcopy(pure.mj_model)
     mj.geom_friction[pure.ids.floor, 0] = cd2.physx_friction(2.0)
+    mj.actuator_gainprm[:], mj.actuator_biasprm[:] = gain, bias
+    dc = mujoco.MjData(mj)
+    mstep = jax.jit(mjx.step)
+
+    d = s.data
     buf = np.asarray(s.info["delay"]["buf"]).copy()
     lag = np.asarray(s.info["delay"]["lag"]).copy()
     fz = np.asarray(s.info["feet_z"]).copy()
     a = np.asarray(acts[5])
+    lags, taus = [], []
     for _ in range(4):
         buf = np.concatenate([buf[1:], a[None]])
         target_lag = np.repeat(np.where(fz > cd2.FOOT_RADIUS, 6, 1), 3)
         lag = np.minimum(target_lag, lag + 1)
         applied = buf[6 - lag, np.arange(12)]
-        q, qd = d.qpos[pure.ids.qadr], d.qvel[pure.ids.dadr]
-        tau = np.clip(30.0 * (cd2.DEFAULT_ANGLES + 0.25 * applied - q) - 3.0 * qd, -12, 12)
-        d.ctrl[:] = tau
-        mujoco.mj_step(mj, d)
-        fz = d.xpos[pure.ids.feet, 2].copy()
-    np.testing.assert_allclose(np.asarray(s1.data.ctrl), tau, atol=2e-2)
+        q, qd = np.asarray(d.qpos[pure.ids.qadr]), np.asarray(d.qvel[pure.ids.dadr])
+        target = cd2.DEFAULT_ANGLES + 0.25 * applied
+        tau = np.clip(30.0 * kp * (target - q) - 3.0 * kd * qd, -12.0, 12.0)
+        dc.qpos[:], dc.qvel[:], dc.ctrl[:] = np.asarray(d.qpos), np.asarray(d.qvel), target
+        mujoco.mj_forward(mj, dc)
+        np.testing.assert_allclose(dc.actuator_force, tau, atol=1e-5)  # servo = law (f32 gains)
+        d = mstep(model, d.replace(ctrl=jnp.asarray(target, jnp.float32)))
+        np.testing.assert_allclose(d.actuator_force, tau, atol=2e-4)
+        fz = np.asarray(d.xpos[pure.ids.feet, 2])
+        lags.append(lag.copy())
+        taus.append(tau)
+    assert len({tuple(x) for x in lags}) > 1 or np.any(lags[-1] > 1)  # the delay matters here
+    assert np.any(np.abs(taus[-1]) < 12.0)
     np.testing.assert_array_equal(np.asarray(s1.info["delay"]["lag"]), lag)
-    np.testing.assert_allclose(np.asarray(s1.data.qpos), d.qpos, atol=2e-3)
+    np.testing.assert_allclose(np.asarray(s1.info["delay"]["buf"]), buf, atol=0)
+    np.testing.assert_allclose(np.asarray(s1.data.ctrl), target, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(s1.data.actuator_force), taus[-1], atol=2e-4)
+    np.testing.assert_allclose(s1.metrics["reward/torque_limits"] / (
+        REWARD_SCALES["torque_limits"] * 0.02 * s.info["shared"]["cl"]), np.sum(np.maximum(np.abs(taus[-1]) - 6, 0)),
+        rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(s1.data.qpos), np.asarray(d.qpos), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(s1.data.qvel), np.asarray(d.qvel), atol=1e-3)
 
 
 # --------------------------------------------------------------------------- slow: VecEnv
