@@ -1,0 +1,87 @@
+"""Training throughput of ppo / aug / eqic next to the raw env, in one process.
+
+For each variant: one jitted call of ``--updates`` PPO updates (rollout of T steps over
+N envs + 5 epochs x 4 minibatches), timed after compiling; env steps/s = N*T*updates /
+seconds. The raw env is a jitted ``lax.scan`` of the same VecEnv with random actions.
+Ratios are taken within the run (machines are noisy).
+
+  python benchmarks/train_throughput.py --task stand_turn --num-envs 8192 --updates 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import jax
+import jax.numpy as jnp
+
+import symmrl.envs.probe  # noqa: F401  (registers "probe")
+from symmrl.envs import make
+from symmrl.ppo.config import PPOConfig
+from symmrl.ppo.train import Trainer
+
+
+def bench_env(env, steps: int) -> float:
+    n, a = env.num_envs, env.action_size
+
+    @jax.jit
+    def run(state, key):
+        def body(s, k):
+            return env.step(s, jax.random.uniform(k, (n, a), minval=-1, maxval=1)), ()
+        return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    state = run(state, jax.random.PRNGKey(1))
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(state, jax.random.PRNGKey(2)))
+    return n * steps / (time.perf_counter() - t0)
+
+
+def bench_variant(env, cfg: PPOConfig, variant: str, updates: int) -> tuple[float, float]:
+    trainer = Trainer(env, cfg, variant)
+    state = trainer.init_seeds(0, 1)
+    t0 = time.perf_counter()
+    run = trainer.runner(updates)
+    state, _ = run(state)
+    jax.block_until_ready(state)
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    state, m = run(state)
+    jax.block_until_ready(m)
+    dt = time.perf_counter() - t0
+    return cfg.num_envs * cfg.num_steps * updates / dt, compile_s
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="stand_turn")
+    p.add_argument("--num-envs", type=int, default=8192)
+    p.add_argument("--updates", type=int, default=5, help="PPO updates per timed call")
+    p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"])
+    args = p.parse_args()
+    warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
+    cfg = PPOConfig(num_envs=args.num_envs)
+    env = make(args.task, num_envs=args.num_envs)
+    print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}; task {args.task}, "
+          f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call", flush=True)
+    raw = bench_env(env, cfg.num_steps * args.updates)
+    print(f"raw env: {raw:,.0f} steps/s", flush=True)
+    rows = []
+    for v in args.variants:
+        sps, comp = bench_variant(env, cfg, v, args.updates)
+        rows.append((v, sps, comp))
+        print(f"{v}: {sps:,.0f} steps/s (compile {comp:.1f} s)", flush=True)
+    base = dict((v, s) for v, s, _ in rows).get("ppo", rows[0][1])
+    print("\n| variant | train steps/s | train / raw env | time / ppo time | compile s |")
+    print("|---|---|---|---|---|")
+    print(f"| raw env | {raw:,.0f} | 1.00 | | |")
+    for v, s, c in rows:
+        print(f"| {v} | {s:,.0f} | {s / raw:.2f} | {base / s:.2f} | {c:.1f} |")
+
+
+if __name__ == "__main__":
+    jnp.zeros(())  # initialise the backend before printing
+    main()
