@@ -70,3 +70,12 @@ def test_bad_device_count_and_divisibility():
         parallel.make_mesh(10_000)
     mesh = parallel.make_mesh(1)
     parallel.check_divisible(8, mesh)
+
+
+def test_train_cli_rejects_unavailable_devices(capsys, tmp_path):
+    from symmrl.train import main
+
+    rc = main(["--task", "probe", "--variant", "ppo", "--num-envs", "8", "--num-steps", "4",
+               "--total-steps", "64", "--devices", "64", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "--devices 64 is not available" in capsys.readouterr().err

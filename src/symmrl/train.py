@@ -35,7 +35,7 @@ from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
-             "updates_per_call", "out", "name")
+             "updates_per_call", "out", "name", "devices")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,24 +141,29 @@ def build(cfg: TrainConfig):
 
 def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None) -> str:
     """Trains (or continues) a run; returns its directory. ``built``: `build(cfg)`."""
+    from symmrl.ppo import parallel
     from symmrl.ppo.checkpoint import Checkpointer, save_policy
     from symmrl.ppo.logging import RunLogger
 
     warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
     _, trainer = built or build(cfg)
     run_dir = resume or _new_run_dir(cfg)
+    mesh = parallel.make_mesh(cfg.devices or None)
+    parallel.check_divisible(cfg.ppo.num_envs, mesh)
     state = trainer.init_seeds(cfg.seed, cfg.seeds)
     ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
     start = 0
     if resume:
         state = ckpt.restore(state)
         start = int(np.max(np.asarray(state.update)))
+    state = parallel.shard_state(state, mesh, cfg.seeds)
     with open(os.path.join(run_dir, "config.yaml"), "w") as f:
         yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
     total = cfg.num_updates
     log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress)
     log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
-              f"updates {start}->{total}")
+              f"updates {start}->{total}, {mesh.devices.size} {mesh.devices.flat[0].platform} "
+              f"device(s)")
     runners: dict[int, Any] = {}
     u = start
     try:
@@ -167,7 +172,7 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
             if cfg.checkpoint_every:  # land exactly on checkpoint steps (same chunks on resume)
                 k = min(k, cfg.checkpoint_every - u % cfg.checkpoint_every)
             if k not in runners:
-                runners[k] = trainer.runner(k, cfg.seeds)
+                runners[k] = parallel.sharded_runner(trainer, k, mesh, state, cfg.seeds)
             state, metrics = runners[k](state)
             log.log_updates(u, metrics)
             u += k
@@ -188,6 +193,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg, resume = parse_args(argv)
         built = build(cfg)
+        from symmrl.ppo import parallel
+
+        parallel.check_divisible(cfg.ppo.num_envs, parallel.make_mesh(cfg.devices or None))
     except SystemExit as e:  # tyro: --help (0) or a parse / validation error (2)
         return int(e.code or 0)
     except (ValueError, KeyError, NotImplementedError) as e:

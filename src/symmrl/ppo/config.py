@@ -145,6 +145,8 @@ class TrainConfig:
     """Base random seed; seed i of --seeds uses seed + i."""
     seeds: int = 1
     """Independent seeds trained together (vmap over the whole train state)."""
+    devices: int = 0
+    """Devices to split the env batch over (JAX Mesh + NamedSharding); 0: all local devices."""
     updates_per_call: int = 10
     """PPO updates per jitted host call (lax.scan); logging happens between calls."""
     checkpoint_every: int = 500
@@ -168,6 +170,8 @@ class TrainConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.devices, int) or self.devices < 0:
+            raise ValueError(f"devices must be >= 0 (0: all local devices), got {self.devices!r}")
         if self.checkpoint_every < 0:
             raise ValueError(f"checkpoint_every must be >= 0, got {self.checkpoint_every}")
         if isinstance(self.env, dict):
