@@ -1,0 +1,91 @@
+"""``python -m symmrl.plot``: learning curves of several runs in one figure.
+
+Reads each run directory's ``metrics.csv`` (one row per update and seed) and plots a
+metric against environment steps, one line per run (mean over seeds, shaded min–max),
+labelled by the run's variant from its ``config.yaml``.
+
+  python -m symmrl.plot runs/stand_turn-* --metric episode/return --out docs/curves.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+from collections import defaultdict
+from collections.abc import Sequence
+
+import yaml
+
+
+def read_curve(run_dir: str, metric: str) -> tuple[list[float], list[float], list[float],
+                                                      list[float]]:
+    """``(steps, mean, lo, hi)`` of ``metric`` over seeds (NaN rows are skipped).
+
+    Raises:
+      FileNotFoundError: if the run has no metrics.csv.
+      KeyError: if the metric is not a column (the message lists the columns).
+    """
+    path = os.path.join(run_dir, "metrics.csv")
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if rows and metric not in rows[0]:
+        cols = ", ".join(k for k in rows[0] if "/" in k)
+        raise KeyError(f"{path} has no column {metric!r}; columns: {cols}")
+    by_step: dict[float, list[float]] = defaultdict(list)
+    for r in rows:
+        v = float(r[metric])
+        if math.isfinite(v):
+            by_step[float(r["env_steps"])].append(v)
+    steps = sorted(by_step)
+    return (steps, [sum(by_step[s]) / len(by_step[s]) for s in steps],
+            [min(by_step[s]) for s in steps], [max(by_step[s]) for s in steps])
+
+
+def label(run_dir: str) -> str:
+    """The run's variant (and task) from its config, else the directory name."""
+    try:
+        with open(os.path.join(run_dir, "config.yaml")) as f:
+            cfg = yaml.safe_load(f)
+        return f"{cfg['variant']} ({cfg['task']}, {cfg['seeds']} seed(s))"
+    except (OSError, KeyError, TypeError):
+        return os.path.basename(os.path.normpath(run_dir))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="Plot learning curves of runs.")
+    p.add_argument("runs", nargs="+", help="run directories")
+    p.add_argument("--metric", default="episode/return", help="metrics.csv column")
+    p.add_argument("--out", default="curves.png", help="output image (PNG/PDF/SVG)")
+    p.add_argument("--title", default="")
+    args = p.parse_args(argv)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    for run in args.runs:
+        try:
+            steps, mean, lo, hi = read_curve(run, args.metric)
+        except (OSError, KeyError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        (line,) = ax.plot(steps, mean, label=label(run))
+        ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(args.metric)
+    ax.set_title(args.title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

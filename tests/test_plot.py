@@ -1,0 +1,36 @@
+"""symmrl.plot: curves from metrics.csv (mean over seeds), clear error on a bad metric."""
+
+import os
+
+import yaml
+
+from symmrl.plot import main, read_curve
+
+
+def _run(tmp_path, name, variant):
+    d = tmp_path / name
+    d.mkdir()
+    (d / "config.yaml").write_text(yaml.safe_dump({"variant": variant, "task": "probe",
+                                                   "seeds": 2}))
+    rows = ["update,env_steps,seed,episode/return"]
+    for u in range(3):
+        rows += [f"{u},{(u + 1) * 100},0,{u}", f"{u},{(u + 1) * 100},1,{u + 2}",]
+    rows.append("3,400,0,nan")
+    (d / "metrics.csv").write_text("\n".join(rows) + "\n")
+    return str(d)
+
+
+def test_curve_mean_over_seeds_and_plot(tmp_path, capsys):
+    a = _run(tmp_path, "a", "eqic")
+    steps, mean, lo, hi = read_curve(a, "episode/return")
+    assert steps == [100.0, 200.0, 300.0]
+    assert mean == [1.0, 2.0, 3.0] and lo == [0.0, 1.0, 2.0] and hi == [2.0, 3.0, 4.0]
+    out = tmp_path / "c.png"
+    assert main([a, _run(tmp_path, "b", "ppo"), "--out", str(out)]) == 0
+    assert os.path.getsize(out) > 1000
+
+
+def test_unknown_metric_is_an_error(tmp_path, capsys):
+    assert main([_run(tmp_path, "a", "aug"), "--metric", "nope", "--out",
+                 str(tmp_path / "x.png")]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err
