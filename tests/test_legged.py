@@ -103,3 +103,36 @@ def test_dr_sampling_ranges(randomize):
     assert dr["damping"].shape == (12,) and bool(jnp.all(dr["frictionloss"] >= 0.03))
     if not randomize:
         assert float(dr["friction"]) == 2.0 and float(dr["base_mass"]) == 0.0
+
+
+def test_apply_dr_writes_the_randomized_fields():
+    """apply_dr (masks and index maps) against the plain scatter formulation."""
+    from mujoco import mjx
+    mj = cd2.load_model("flat")
+    ids = lg.robot_ids(mj)
+    m = mjx.put_model(mj)
+    dr = lg.sample_dr(jax.random.PRNGKey(5), lg.DRConfig(), True)
+    out = lg.apply_dr(m, ids, dr, 0.2)
+    mass = np.array(mj.body_mass)
+    mass[ids.trunk] += float(dr["base_mass"])
+    for k in range(4):
+        mass[ids.links[k]] += float(dr["link_mass"][k])
+    ratio = np.ones_like(mass)
+    ratio[1:] = mass[1:] / mj.body_mass[1:]
+    ipos = np.array(mj.body_ipos)
+    ipos[ids.trunk] += np.asarray(dr["com"])
+    fric = np.array(mj.geom_friction)
+    fric[ids.floor, 0] = 0.5 * (float(dr["friction"]) + 0.2)
+    damp, fl = np.array(mj.dof_damping), np.array(mj.dof_frictionloss)
+    damp[ids.dadr], fl[ids.dadr] = dr["damping"], dr["frictionloss"]
+    np.testing.assert_allclose(out.body_mass, mass, rtol=1e-6)
+    np.testing.assert_allclose(out.body_inertia, mj.body_inertia * ratio[:, None], rtol=1e-5)
+    np.testing.assert_allclose(out.body_ipos, ipos, atol=1e-7)
+    np.testing.assert_allclose(out.geom_friction, fric, rtol=1e-6)
+    np.testing.assert_allclose(out.dof_damping, damp, rtol=1e-6)
+    np.testing.assert_allclose(out.dof_frictionloss, fl, rtol=1e-6)
+    assert float(dr["com"][1]) == 0.0
+    motor = lg.motor_from_uniform(jnp.linspace(0, 1, 24), lg.DRConfig(), True)
+    np.testing.assert_allclose(np.asarray(motor["kp_f"])[[0, -1]], [0.8, 0.8 + 0.4 * 11 / 23], rtol=1e-6)
+    np.testing.assert_allclose(lg.push(jnp.array([1.0, 0.0]), jnp.zeros(18), 0.2)[:3],
+                               [0.2, -0.2, 0.0])

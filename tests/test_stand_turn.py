@@ -180,6 +180,16 @@ def test_mirrored_rollouts_stay_mirrored(pure, pure_step):
     _check_mirror(*_mirror_errors(pure, pure_step, jax.random.PRNGKey(7), 10, 20), tol=1e-4)
 
 
+@pytest.mark.slow
+def test_mirrored_rollouts_stay_mirrored_with_dr():
+    """DR on (per-env masses, COM, frictions, damping, kp_f/kd_f mirrored with the state);
+    pushes and obs noise off (independent draws, not mirrored)."""
+    env = E.make("stand_turn", randomize=True, push=False)
+    env._noise = False
+    _check_mirror(*_mirror_errors(env, jax.jit(env.step), jax.random.PRNGKey(8), 5, 10),
+                  tol=1e-4)
+
+
 _X64_SCRIPT = """
 import jax
 jax.config.update("jax_enable_x64", True)
@@ -203,7 +213,7 @@ def test_mirrored_rollouts_float64_exact():
     import sys
     here = os.path.dirname(os.path.abspath(__file__))
     out = subprocess.run([sys.executable, "-c", _X64_SCRIPT.format(here=here)],
-                         capture_output=True, text=True, timeout=900)
+                         capture_output=True, text=True, timeout=900, check=False)
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("X64")]
     assert out.returncode == 0 and line, out.stderr[-3000:]
     err0, err, rerr = map(float, line[0].split()[1:])

@@ -155,13 +155,11 @@ class DRConfig:
     floor_friction: float = cd2.FLOOR_FRICTION
 
 
-def _u(key, rng, shape=()):
-    lo, hi = rng
-    return jax.random.uniform(key, shape, minval=lo, maxval=hi)
-
-
-def _mid(rng, shape=()):
-    return jnp.full(shape, 0.5 * (rng[0] + rng[1]))
+_DR_LAYOUT = (("friction", ()), ("restitution", ()), ("base_mass", ()), ("com_x", ()),
+              ("com_z", ()), ("hip_mass", ()), ("thigh_mass", ()), ("calf_mass", ()),
+              ("foot_mass", ()), ("damping", (12,)), ("frictionloss", (12,)))
+_DR_RANGE = {"com_x": "com_xz", "com_z": "com_xz", "damping": "joint_damping",
+             "frictionloss": "joint_friction"}
 
 
 def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
@@ -169,31 +167,36 @@ def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.A
 
     Returns a dict: friction [], restitution [], base_mass [] (kg offset), com [3] (m,
     y = 0), link_mass [4] (hip, thigh, calf, foot offsets, shared by legs), damping [12],
-    frictionloss [12].
+    frictionloss [12]. One uniform draw for all of them.
     """
-    ks = jax.random.split(key, 10)
-    draw = (lambda k, r, s=(): _u(k, r, s)) if randomize else (lambda k, r, s=(): _mid(r, s))
-    com = jnp.stack([draw(ks[3], cfg.com_xz), jnp.zeros(()), draw(ks[4], cfg.com_xz)])
-    link = jnp.stack([draw(ks[5], cfg.hip_mass), draw(ks[6], cfg.thigh_mass),
-                      draw(ks[7], cfg.calf_mass), draw(ks[8], cfg.foot_mass)])
-    kd = jax.random.split(ks[9])
-    return {
-        "friction": draw(ks[0], cfg.friction),
-        "restitution": draw(ks[1], cfg.restitution),
-        "base_mass": draw(ks[2], cfg.base_mass),
-        "com": com,
-        "link_mass": link,
-        "damping": draw(kd[0], cfg.joint_damping, (12,)),
-        "frictionloss": draw(kd[1], cfg.joint_friction, (12,)),
-    }
+    n = sum(int(np.prod(shape)) for _, shape in _DR_LAYOUT)
+    u = jax.random.uniform(key, (n,)) if randomize else jnp.full((n,), 0.5)
+    out, i = {}, 0
+    for name, shape in _DR_LAYOUT:
+        k = int(np.prod(shape))
+        lo, hi = getattr(cfg, _DR_RANGE.get(name, name))
+        out[name] = (lo + (hi - lo) * u[i:i + k]).reshape(shape)
+        i += k
+    com = jnp.stack([out.pop("com_x"), jnp.zeros_like(out["friction"]), out.pop("com_z")])
+    link = jnp.stack([out.pop(k) for k in ("hip_mass", "thigh_mass", "calf_mass", "foot_mass")])
+    return {**out, "com": com, "link_mass": link}
+
+
+MOTOR_UNIFORMS = 24
+"""Uniforms `motor_from_uniform` consumes."""
 
 
 def sample_motor(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
     """PD gain factors ``kp_f``, ``kd_f`` ``[12]`` (resampled at every reset)."""
+    return motor_from_uniform(jax.random.uniform(key, (MOTOR_UNIFORMS,)), cfg, randomize)
+
+
+def motor_from_uniform(u: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
+    """`sample_motor` from ``u[24]`` ~ U(0, 1) (lets a task draw all its uniforms at once)."""
     if not randomize:
-        return {"kp_f": jnp.ones(12), "kd_f": jnp.ones(12)}
-    k1, k2 = jax.random.split(key)
-    return {"kp_f": _u(k1, cfg.kp_factor, (12,)), "kd_f": _u(k2, cfg.kd_factor, (12,))}
+        return {"kp_f": jnp.ones(12, u.dtype), "kd_f": jnp.ones(12, u.dtype)}
+    (a, b), (c, d) = cfg.kp_factor, cfg.kd_factor
+    return {"kp_f": a + (b - a) * u[:12], "kd_f": c + (d - c) * u[12:24]}
 
 
 def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -> mjx.Model:
@@ -202,22 +205,37 @@ def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -
     Friction: MuJoCo takes the higher-priority geom's friction (the floor, priority 1),
     so the floor gets PhysX's average ``(μ_robot + μ_floor)/2``. Link masses: offsets
     added, inertia scaled by the mass ratio. Restitution has no MuJoCo counterpart and
-    only enters the critic observation (docs/deviations.md).
+    only enters the critic observation (docs/deviations.md). Written with static masks
+    and index maps (elementwise ops that fuse) rather than scatters.
     """
-    mass = model.body_mass.at[ids.trunk].add(dr["base_mass"])
+    nbody = model.body_mass.shape[0]
+    # body → which offset it gets: 0 none, 1 base, 2..5 hip, thigh, calf, foot
+    which = np.zeros(nbody, np.int32)
+    which[ids.trunk] = 1
     for k in range(4):
-        mass = mass.at[ids.links[k]].add(dr["link_mass"][k])
-    ratio = mass / model.body_mass.at[0].set(1.0)
-    ratio = ratio.at[0].set(1.0)
-    friction = model.geom_friction.at[ids.floor, 0].set(cd2.physx_friction(dr["friction"],
-                                                                           floor_friction))
+        which[ids.links[k]] = 2 + k
+    offsets = jnp.concatenate([jnp.zeros(1, dr["link_mass"].dtype), dr["base_mass"][None],
+                               dr["link_mass"]])
+    mass0 = model.body_mass
+    mass = mass0 + offsets[which]
+    ratio = jnp.where(jnp.asarray(which > 0), mass / jnp.where(mass0 > 0, mass0, 1.0), 1.0)
+    trunk = np.zeros((nbody, 1), bool)
+    trunk[ids.trunk] = True
+    floor = np.zeros(model.geom_friction.shape, bool)
+    floor[ids.floor, 0] = True
+    dof = np.zeros(model.dof_damping.shape[0], bool)
+    dof[ids.dadr] = True
+    dof_idx = np.zeros(model.dof_damping.shape[0], np.int32)
+    dof_idx[ids.dadr] = np.arange(len(ids.dadr))
     return with_params(model, {
         "body_mass": mass,
         "body_inertia": model.body_inertia * ratio[:, None],
-        "body_ipos": model.body_ipos.at[ids.trunk].add(dr["com"]),
-        "geom_friction": friction,
-        "dof_damping": model.dof_damping.at[ids.dadr].set(dr["damping"]),
-        "dof_frictionloss": model.dof_frictionloss.at[ids.dadr].set(dr["frictionloss"]),
+        "body_ipos": model.body_ipos + jnp.where(trunk, dr["com"][None], 0.0),
+        "geom_friction": jnp.where(floor, cd2.physx_friction(dr["friction"], floor_friction),
+                                   model.geom_friction),
+        "dof_damping": jnp.where(dof, dr["damping"][dof_idx], model.dof_damping),
+        "dof_frictionloss": jnp.where(dof, dr["frictionloss"][dof_idx],
+                                      model.dof_frictionloss),
     })
 
 
@@ -285,9 +303,11 @@ def physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array, delay: dic
                                  "applied": applied[-1]}
 
 
-def push(key: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:
-    """Root-velocity kick: v_xy += U(±max_v) (PhysX pushes set the root velocity)."""
-    return qvel.at[0:2].add(jax.random.uniform(key, (2,), minval=-max_v, maxval=max_v))
+def push(u: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:
+    """Root-velocity kick: v_xy += U(±max_v) from ``u[2]`` ~ U(0, 1) (PhysX pushes set
+    the root velocity)."""
+    kick = max_v * (2.0 * u[:2] - 1.0)
+    return qvel + jnp.concatenate([kick, jnp.zeros(qvel.shape[0] - 2, qvel.dtype)])
 
 
 # --------------------------------------------------------------------------- rewards

@@ -110,6 +110,8 @@ class StandTurn(Env):
         self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
                                           config.dr.floor_friction)
         self._data0 = mjx.make_data(self.mjx_model)
+        self._qpos0 = np.zeros(mj.nq)
+        self._qpos0[2], self._qpos0[3] = config.base_z, 1.0
         self._contact_idx = lg.tracked_index(CONTACT_BODIES)
         self._term_idx = lg.tracked_index(TERMINATE_BODIES)
         self._allowed_idx = lg.tracked_index(ALLOWED_INITIAL)
@@ -142,16 +144,16 @@ class StandTurn(Env):
         return lg.apply_dr(self.mjx_model, self.ids, info["dr"], self.config.dr.floor_friction)
 
     # ------------------------------------------------------------------ commands
-    def _sample_cmd(self, key, h, cmd_range):
-        """Heading = h + U(±range) (or + eval_turn); vx, vy uniform, rounded to 0.1."""
-        k1, k2 = jax.random.split(key)
-        u = jax.random.uniform(k2, (2,))
+    def _sample_cmd(self, u, h, cmd_range):
+        """From ``u[3]`` ~ U(0, 1): heading = h + U(±range) (or + eval_turn); vx, vy
+        uniform in the command ranges, rounded to 0.1 (``u[1:]`` kept for re-derivation)."""
+        uv = u[1:3]
         if self._test:
-            return {"heading": lg.wrap_angle(h + self.config.eval_turn), "u": u,
-                    "vx": jnp.zeros(()), "vy": jnp.zeros(())}
+            return {"heading": lg.wrap_angle(h + self.config.eval_turn), "u": uv,
+                    "vx": jnp.zeros((), u.dtype), "vy": jnp.zeros((), u.dtype)}
         r = self.config.heading_range
-        hc = lg.wrap_angle(h + jax.random.uniform(k1, (), minval=-r, maxval=r))
-        return {"heading": hc, "u": u, **self._vel_from_u(u, cmd_range)}
+        hc = lg.wrap_angle(h + r * (2.0 * u[0] - 1.0))
+        return {"heading": hc, "u": uv, **self._vel_from_u(uv, cmd_range)}
 
     def _vel_from_u(self, u, cmd_range):
         if self._test:
@@ -190,40 +192,42 @@ class StandTurn(Env):
         }, xp=jnp)
         return frame, extras
 
-    def _noisy(self, key, frame):
+    def _noisy(self, u, frame):
+        """Adds the obs noise U(±scale) from ``u[47]`` ~ U(0, 1) (none when off)."""
         if not self._noise:
             return frame
-        scale = np.zeros(FRAME_SPEC.size, np.float32)
-        for name, s in (("gravity", 0.05), ("forward", 0.05), ("joint_pos", 0.01)):
-            scale[FRAME_SPEC.slice(name)] = s
-        return frame + jax.random.uniform(key, frame.shape, minval=-1.0, maxval=1.0) * scale
+        return frame + (2.0 * u - 1.0) * jnp.asarray(_NOISE_SCALE, frame.dtype)
 
     # ------------------------------------------------------------------ reset
     def reset(self, key: jax.Array) -> State:
-        ks = jax.random.split(key, 7)
-        cfg = self.config
-        q = jnp.asarray(cd2.SIT_ANGLES) + jax.random.uniform(ks[0], (12,), minval=-0.1,
-                                                             maxval=0.1)
-        qpos = jnp.zeros(self.mj_model.nq).at[2].set(cfg.base_z).at[3].set(1.0)
-        qpos = qpos.at[self.ids.qadr].set(q)
-        qvel = jax.random.uniform(ks[1], (self.mj_model.nv,), minval=-0.1, maxval=0.1)
+        """A fresh episode. Cheap (runs for every env every step under auto-reset): one
+        uniform draw for q, q̇, motor gains, command and noise; ``data`` is a cached
+        `mjx.make_data` template with qpos, qvel replaced; no `mjx.forward`."""
+        k_info, k_dr, k_u = jax.random.split(key, 3)
+        cfg, nv = self.config, self.mj_model.nv
+        u = jax.random.uniform(k_u, (12 + nv + lg.MOTOR_UNIFORMS + 3 + FRAME_SPEC.size,))
+        u_q, u_qd, u_motor, u_cmd, u_noise = jnp.split(
+            u, np.cumsum([12, nv, lg.MOTOR_UNIFORMS, 3]))
+        q = jnp.asarray(cd2.SIT_ANGLES) + 0.1 * (2.0 * u_q - 1.0)
+        qpos = jnp.asarray(self._qpos0).at[self.ids.qadr].set(q)
+        qvel = 0.1 * (2.0 * u_qd - 1.0)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
         shared = {"step": jnp.zeros((), jnp.int32),
                   "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, float),
                   "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
         info = {
-            "key": ks[2], "t": jnp.zeros((), jnp.int32), "clock": jnp.zeros(()),
-            "dr": lg.sample_dr(ks[3], cfg.dr, self.randomize),
-            "motor": lg.sample_motor(ks[4], cfg.dr, self.randomize),
+            "key": k_info, "t": jnp.zeros((), jnp.int32), "clock": jnp.zeros(()),
+            "dr": lg.sample_dr(k_dr, cfg.dr, self.randomize),
+            "motor": lg.motor_from_uniform(u_motor, cfg.dr, self.randomize),
             "shared": shared,
-            "cmd": self._sample_cmd(ks[5], lg.heading(qpos[3:7]), shared["cmd_range"]),
+            "cmd": self._sample_cmd(u_cmd, lg.heading(qpos[3:7]), shared["cmd_range"]),
             "last_action": jnp.zeros(12), "last_qvel": qvel[self.ids.dadr],
             "delay": lg.init_delay(q), "feet_z": jnp.zeros(4), "feet_init": jnp.zeros((4, 3)),
             "contacts": jnp.zeros(len(CONTACT_BODIES)),
             "ep_track_lin": jnp.zeros(()), "final_track_lin": jnp.zeros(()),
         }
         frame, extras = self.observe(data, info)
-        frame = self._noisy(ks[6], frame)
+        frame = self._noisy(u_noise, frame)
         metrics = {f"reward/{k}": jnp.zeros(()) for k in REWARD_SCALES}
         metrics.update({k: jnp.zeros(()) for k in _EVAL_KEYS})
         return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
@@ -231,7 +235,17 @@ class StandTurn(Env):
                      info=info, metrics=metrics)
 
     def carry_over(self, old: State, new: State) -> State:
-        """Keeps DR and shared state; re-derives vx, vy from the carried command ranges."""
+        """Keeps DR and shared state; re-derives vx, vy from the carried command ranges.
+
+        Physics: the fresh state takes the reset's *input* fields of ``data``
+        (`DATA_INPUTS`: qpos, qvel, qacc_warmstart, ctrl, time, ...) and keeps the
+        finished state's derived fields (xpos, efc_*, contacts, ...). ``mjx.step``
+        recomputes every derived field before reading it, so the dynamics are those of
+        the pure reset; but auto-reset's ``where`` over ``data`` then reduces to the
+        input fields (XLA folds ``select(p, x, x)``), instead of ~80 arrays per env.
+        """
+        data = old.data.replace(**{k: getattr(new.data, k) for k in DATA_INPUTS})
+        new = new.replace(data=data)
         info = {**new.info, "dr": old.info["dr"], "shared": old.info["shared"],
                 "final_track_lin": old.info["ep_track_lin"]}
         info["cmd"] = {**new.info["cmd"],
@@ -253,7 +267,9 @@ class StandTurn(Env):
         data, delay, feet_z, aux = lg.physics_step(
             model, state.data, a, info["delay"], info["motor"], info["feet_z"], ids,
             cd2.N_SUBSTEPS)
-        key, k_cmd, k_push, k_noise = jax.random.split(info["key"], 4)
+        key, k_u = jax.random.split(info["key"])
+        u_cmd, u_push, u_noise = jnp.split(jax.random.uniform(k_u, (5 + FRAME_SPEC.size,)),
+                                           [3, 5])
         t = info["t"] + 1
         shared = {**info["shared"], "step": info["shared"]["step"] + 1}
         clock = jnp.mod(info["clock"] + 2.5 * self.dt, 1.0)
@@ -263,7 +279,7 @@ class StandTurn(Env):
         cmd = info["cmd"]
         if not self._test:
             resample = t % cfg.resample_steps == 0
-            new = self._sample_cmd(k_cmd, h, shared["cmd_range"])
+            new = self._sample_cmd(u_cmd, h, shared["cmd_range"])
             cmd = jax.tree.map(lambda n, o: jnp.where(resample, n, o), new, cmd)
 
         # contacts (last substep) and feet (positions at the start of the last substep)
@@ -330,10 +346,10 @@ class StandTurn(Env):
             "final_track_lin": ep_lin,
         }
         frame, extras = self.observe(data, new_info)
-        frame = self._noisy(k_noise, frame)
+        frame = self._noisy(u_noise, frame)
         if self._push:
             kick = shared["step"] % cfg.push_interval == 0
-            data = data.replace(qvel=jnp.where(kick, lg.push(k_push, qvel, cfg.push_vel), qvel))
+            data = data.replace(qvel=jnp.where(kick, lg.push(u_push, qvel, cfg.push_vel), qvel))
         return state.replace(
             data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
             terminated=terminated.astype(reward.dtype), truncated=jnp.zeros(()),
@@ -410,6 +426,16 @@ class StandTurn(Env):
         n = (x.shape[-1] - e) // f
         return FRAME_SPEC.rep.tile(n).concat(EXTRAS_SPEC.rep)(x)
 
+
+DATA_INPUTS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state",
+               "ctrl", "qfrc_applied", "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat",
+               "userdata")
+"""``mjx.Data`` fields that ``mjx.step`` reads (state, controls, inputs); the rest it
+recomputes from these before use."""
+
+_NOISE_SCALE = np.zeros(FRAME_SPEC.size, np.float32)
+for _name, _s in (("gravity", 0.05), ("forward", 0.05), ("joint_pos", 0.01)):
+    _NOISE_SCALE[FRAME_SPEC.slice(_name)] = _s
 
 _EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upright",
               "eval/rear_height")
