@@ -1,9 +1,13 @@
 """stand_turn throughput: the full VecEnv vs bare MJX physics of the same model.
 
-For each batch size: a jitted ``lax.scan`` of ``--steps`` policy steps with random
-actions through ``make("stand_turn", num_envs=N)`` (all wrappers), and, in the same run,
-vmapped bare physics (4 ``mjx.step`` substeps per policy step, constant ctrl, no obs,
-reward or reset work). Prints compile times, policy steps/s and the ratio env/bare.
+For each batch size, one compile of each of:
+  env:  a jitted ``lax.scan`` of ``--steps`` policy steps with random actions through
+        ``make("stand_turn", num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
+  bare: vmapped bare physics of the same (nominal) model, 4 ``mjx.step`` substeps per
+        policy step, ctrl = joint targets of random actions; no obs, reward or reset work.
+Both start from the same reset state. After one warm-up call each, ``--reps`` timed calls
+alternate env and bare (so load changes hit both alike); medians are reported.
+Steps/s counts policy steps (env transitions): N × steps / time.
 
   python benchmarks/env_throughput.py --num-envs 4096 8192 16384 --steps 100
 """
@@ -14,77 +18,77 @@ import argparse
 import time
 
 import jax
-import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 import symmrl.envs as E
 from symmrl.envs.robots import cyberdog2 as cd2
 
 
-def _time(fn, *args):
+def _compile(fn, *args):
     t0 = time.perf_counter()
-    out = fn(*args)
-    jax.block_until_ready(out)
-    return time.perf_counter() - t0, out
+    compiled = jax.jit(fn).lower(*args).compile()
+    return compiled, time.perf_counter() - t0
 
 
-def bench_env(n: int, steps: int):
+def bench(n: int, steps: int, reps: int) -> dict:
     env = E.make("stand_turn", num_envs=n)
+    model = env.unwrapped._nominal_model
 
-    @jax.jit
-    def run(state, key):
+    def env_run(state, key):
         def body(s, k):
             return env.step(s, jax.random.uniform(k, (n, 12), minval=-1, maxval=1)), ()
-        s, _ = jax.lax.scan(body, state, jax.random.split(key, steps))
-        return s
+        return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
 
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    t_compile = time.perf_counter()
-    run = run.lower(state, jax.random.PRNGKey(1)).compile()
-    t_compile = time.perf_counter() - t_compile
-    _, state = _time(run, state, jax.random.PRNGKey(1))  # warm
-    dt, _ = _time(run, state, jax.random.PRNGKey(2))
-    return t_compile, n * steps / dt, env
+    def bare_run(d, key):
+        step = jax.vmap(mjx.step, in_axes=(None, 0))
 
-
-def bench_bare(n: int, steps: int, pure):
-    model = pure._nominal_model
-    d0 = pure.reset(jax.random.PRNGKey(0)).data
-
-    @jax.jit
-    def run(d, key):
         def body(d, k):
-            ctrl = jax.random.uniform(k, (n, 12), minval=-1, maxval=1)
+            ctrl = cd2.joint_targets(jax.random.uniform(k, (n, 12), minval=-1, maxval=1))
 
             def sub(d, _):
-                return jax.vmap(mjx.step, in_axes=(None, 0))(model, d.replace(ctrl=ctrl)), ()
-            d, _ = jax.lax.scan(sub, d, None, length=cd2.N_SUBSTEPS)
-            return d, ()
-        d, _ = jax.lax.scan(body, d, jax.random.split(key, steps))
-        return d
+                return step(model, d.replace(ctrl=ctrl)), ()
+            return jax.lax.scan(sub, d, None, length=cd2.N_SUBSTEPS)[0], ()
+        return jax.lax.scan(body, d, jax.random.split(key, steps))[0]
 
-    d = jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), d0)
-    t_compile = time.perf_counter()
-    run = run.lower(d, jax.random.PRNGKey(1)).compile()
-    t_compile = time.perf_counter() - t_compile
-    _, d = _time(run, d, jax.random.PRNGKey(1))
-    dt, _ = _time(run, d, jax.random.PRNGKey(2))
-    return t_compile, n * steps / dt
+    key = jax.random.PRNGKey(1)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    data = state.data
+    env_c, env_compile = _compile(env_run, state, key)
+    bare_c, bare_compile = _compile(bare_run, data, key)
+    state = jax.block_until_ready(env_c(state, key))  # warm-up
+    data = jax.block_until_ready(bare_c(data, key))
+    t_env, t_bare = [], []
+    for r in range(reps):
+        k = jax.random.PRNGKey(10 + r)
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(env_c(state, k))
+        t_env.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        data = jax.block_until_ready(bare_c(data, k))
+        t_bare.append(time.perf_counter() - t0)
+    env_sps = n * steps / float(np.median(t_env))
+    bare_sps = n * steps / float(np.median(t_bare))
+    return {"envs": n, "env_sps": env_sps, "bare_sps": bare_sps, "ratio": env_sps / bare_sps,
+            "env_compile": env_compile, "bare_compile": bare_compile}
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
+    p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
     args = p.parse_args(argv)
-    pure = E.make("stand_turn", randomize=False)
-    print(f"device: {jax.devices()[0]}")
-    print(f"{'envs':>7} {'env compile s':>14} {'bare compile s':>15} {'env steps/s':>13} "
-          f"{'bare steps/s':>13} {'env/bare':>9}")
+    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
+          f"{args.steps} policy steps per call, median of {args.reps}")
+    head = (f"{'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | {'env/bare':>8} | "
+            f"{'env compile s':>13} | {'bare compile s':>14}")
+    print(head)
+    print("-" * len(head))
     for n in args.num_envs:
-        ce, se, _ = bench_env(n, args.steps)
-        cb, sb = bench_bare(n, args.steps, pure)
-        print(f"{n:>7} {ce:>14.1f} {cb:>15.1f} {se:>13.0f} {sb:>13.0f} {se / sb:>9.3f}",
+        r = bench(n, args.steps, args.reps)
+        print(f"{r['envs']:>7} | {r['env_sps']:>12,.0f} | {r['bare_sps']:>12,.0f} | "
+              f"{r['ratio']:>8.3f} | {r['env_compile']:>13.1f} | {r['bare_compile']:>14.1f}",
               flush=True)
 
 
