@@ -17,7 +17,6 @@ import warnings
 import jax
 import jax.numpy as jnp
 
-import symmrl.envs.probe  # noqa: F401  (registers "probe")
 from symmrl.envs import make
 from symmrl.ppo.config import PPOConfig
 from symmrl.ppo.train import Trainer
@@ -74,7 +73,7 @@ def main():
         sps, comp = bench_variant(env, cfg, v, args.updates)
         rows.append((v, sps, comp))
         print(f"{v}: {sps:,.0f} steps/s (compile {comp:.1f} s)", flush=True)
-    base = dict((v, s) for v, s, _ in rows).get("ppo", rows[0][1])
+    base = {v: s for v, s, _ in rows}.get("ppo", rows[0][1])
     print("\n| variant | train steps/s | train / raw env | time / ppo time | compile s |")
     print("|---|---|---|---|---|")
     print(f"| raw env | {raw:,.0f} | 1.00 | | |")

@@ -15,7 +15,6 @@ import pytest
 SCRIPT = textwrap.dedent("""
     import json, sys
     import jax, numpy as np
-    import symmrl.envs.probe  # noqa: F401
     from symmrl.envs import make
     from symmrl.ppo import parallel
     from symmrl.ppo.config import PPOConfig
@@ -47,7 +46,7 @@ SCRIPT = textwrap.dedent("""
 def _run(seeds: int) -> dict:
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
                JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(seeds)], env=env,
+    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(seeds)], check=False, env=env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])

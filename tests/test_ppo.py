@@ -8,7 +8,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import symmrl.envs.probe  # noqa: F401  (registers "probe")
 from symmrl.envs import make
 from symmrl.normalize import update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec
@@ -28,7 +27,7 @@ def _trainers(nets):
 def _loss_and_grad(nets):
     plain, aug = _trainers(nets)
     key = jax.random.PRNGKey(0)
-    k1, k2, k3, k4, k5 = jax.random.split(key, 5)
+    _, k2, k3, k4, k5 = jax.random.split(key, 5)
     st = plain.init_seeds(0, 1)
     n = 16
     obs = 2.0 * jax.random.normal(k2, (n, 6)) + 0.3

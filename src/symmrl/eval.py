@@ -138,7 +138,6 @@ def _rollout_fn(env, ac, obs_clip: float, steps: int):
 
 def evaluate(args: EvalCLI) -> dict[str, Any]:
     """Runs the evaluation; returns the JSON-able results."""
-    import symmrl.envs.probe  # noqa: F401
     from symmrl.envs import make
     from symmrl.nets import make_actor_critic
 

@@ -50,7 +50,6 @@ class TrainCLI:
 
 
 def _tasks() -> tuple[str, ...]:
-    import symmrl.envs.probe  # noqa: F401  (registers "probe")
     from symmrl.envs import names
 
     return names()

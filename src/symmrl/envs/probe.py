@@ -22,7 +22,6 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from symmrl.envs import registry
 from symmrl.envs.base import Env, State
 from symmrl.symmetry import MDPSymmetry, ObsSpec, SignedPerm, Term, invariant
 
@@ -127,6 +126,3 @@ def make_env(config: ProbeConfig, *, randomize: bool = True) -> Probe:
     """The registry factory for ``"probe"``."""
     return Probe(config, randomize=randomize)
 
-
-if "probe" not in registry.names():
-    registry.register("probe", make_env, ProbeConfig)

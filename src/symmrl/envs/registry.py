@@ -42,6 +42,7 @@ class _Lazy:
 _BUILTIN: dict[str, _Lazy] = {
     "door": _Lazy(None),
     "dribble": _Lazy(None),
+    "probe": _Lazy("symmrl.envs.probe", "make_env", "ProbeConfig"),
     "slope": _Lazy(None),
     "stand_turn": _Lazy("symmrl.envs.stand_turn", "make_env", "StandTurnConfig"),
     "toy": _Lazy("symmrl.envs.toy", "make_env", "ToyConfig"),
