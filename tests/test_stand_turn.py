@@ -12,10 +12,9 @@ import pytest
 from mujoco import mjx
 
 import symmrl.envs as E
-from symmrl.envs import legged as lg
 from symmrl.envs.base import State
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.envs.stand_turn import EXTRAS_SPEC, FRAME_SPEC, REWARD_SCALES
+from symmrl.envs.stand_turn import EXTRAS_SPEC, REWARD_SCALES
 
 
 @pytest.fixture(scope="module")
@@ -317,7 +316,7 @@ def vec_roll(vec):
 def test_vec_rollout_finite_deterministic_truncation_nan_guard(vec_roll):
     key = jax.random.PRNGKey(0)
     _, out = vec_roll(key, 0.3, -1)
-    obs, cobs, rew, term, trunc, nan, ep, total = out
+    obs, cobs, rew, term, trunc, _nan, ep, total = out
     assert obs.shape == (200, 2, 141) and cobs.shape == (200, 2, 176)
     assert bool(jnp.all(jnp.isfinite(cobs))) and bool(jnp.all(jnp.isfinite(rew)))
     # reward clipping at ≥ 0: reward = max(Σ scaled terms, 0)
@@ -339,7 +338,7 @@ def test_vec_rollout_finite_deterministic_truncation_nan_guard(vec_roll):
 @pytest.mark.slow
 def test_vec_truncates_at_limit_with_zero_actions(vec_roll):
     _, out = vec_roll(jax.random.PRNGKey(5), 0.0, -1)
-    term, trunc, ep = out[3], out[4], out[6]
+    term, trunc, _ep = out[3], out[4], out[6]
     # an env that survives its first 40 steps is truncated exactly at step 40
     for e in range(2):
         first_end = int(jnp.argmax((term[:, e] + trunc[:, e]) > 0))

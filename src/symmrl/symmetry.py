@@ -22,25 +22,25 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "SignedPerm",
-    "Group",
-    "Rep",
-    "as_rep",
     "C2",
-    "Term",
-    "ObsSpec",
-    "MDPSymmetry",
-    "invariant",
-    "negated",
-    "polar_vector",
-    "axial_vector",
-    "swap_pair",
-    "velocity_command",
-    "leg_perm_joints",
     "QUADRUPED_JOINT_PERM",
     "QUADRUPED_JOINT_SIGN",
+    "Group",
+    "MDPSymmetry",
+    "ObsSpec",
+    "Rep",
+    "SignedPerm",
+    "Term",
+    "as_rep",
+    "axial_vector",
+    "invariant",
+    "leg_perm_joints",
+    "negated",
+    "polar_vector",
     "quadruped_joints",
     "quadruped_legs",
+    "swap_pair",
+    "velocity_command",
 ]
 
 
@@ -61,7 +61,7 @@ class SignedPerm:
       ValueError: if ``perm`` is not a permutation, a sign is not ±1, or sizes differ.
     """
 
-    __slots__ = ("perm", "sign", "_perm_np", "_sign_np", "_trivial_sign")
+    __slots__ = ("_perm_np", "_sign_np", "_trivial_sign", "perm", "sign")
 
     def __init__(self, perm: Sequence[int], sign: Sequence[float] | None = None):
         perm_t = tuple(int(p) for p in perm)

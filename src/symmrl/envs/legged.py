@@ -92,7 +92,7 @@ TRACKED_NAMES = (cd2.TRUNK_BODY,) + tuple(
 
 def robot_ids(m: mujoco.MjModel, floor_geom: str = "floor") -> RobotIds:
     """Looks up every id the CyberDog2 tasks need, by name."""
-    body = lambda n: m.body(n).id  # noqa: E731
+    body = lambda n: m.body(n).id
     links = np.array([[body(f"{leg}_{k}") for leg in cd2.LEGS]
                       for k in ("hip", "thigh", "calf", "foot")])
     return RobotIds(

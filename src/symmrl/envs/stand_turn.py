@@ -19,12 +19,22 @@ from mujoco import mjx
 from symmrl.envs import legged as lg
 from symmrl.envs.base import Env, State
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.symmetry import (MDPSymmetry, ObsSpec, SignedPerm, Term, axial_vector, invariant,
-                             polar_vector, quadruped_joints, quadruped_legs, swap_pair)
+from symmrl.symmetry import (
+    MDPSymmetry,
+    ObsSpec,
+    SignedPerm,
+    Term,
+    axial_vector,
+    invariant,
+    polar_vector,
+    quadruped_joints,
+    quadruped_legs,
+    swap_pair,
+)
 
-__all__ = ["StandTurnConfig", "StandTurn", "make_env", "FRAME_SPEC", "EXTRAS_SPEC"]
+__all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "StandTurn", "StandTurnConfig", "make_env"]
 
-_f = lambda default, doc: dataclasses.field(default=default, metadata={"doc": doc})  # noqa: E731
+_f = lambda default, doc: dataclasses.field(default=default, metadata={"doc": doc})
 
 REWARD_SCALES = {
     "feet_slip": -0.4, "feet_clearance_cmd_linear": -300.0, "collision": -2.0,
