@@ -77,11 +77,10 @@ def _select(pred: jax.Array, a: Any, b: Any) -> Any:
 # --------------------------------------------------------------------------- base
 
 
-class Wrapper(Env):
-    """Forwards everything to the wrapped env; subclasses override what they change."""
+class _Forwarding:
+    """Sizes, symmetry and specs read through to ``self.env`` (wrappers and `VecEnv`)."""
 
-    def __init__(self, env: Env):
-        self.env = env
+    env: Env
 
     @property
     def unwrapped(self) -> Env:
@@ -94,6 +93,14 @@ class Wrapper(Env):
     episode_length = property(lambda self: self.env.episode_length)
     obs_spec = property(lambda self: self.env.obs_spec)
     critic_extras_spec = property(lambda self: self.env.critic_extras_spec)
+
+
+class Wrapper(_Forwarding, Env):
+    """Forwards everything to the wrapped env; subclasses override what they change."""
+
+    def __init__(self, env: Env):
+        self.env = env
+
     history_length = property(lambda self: self.env.history_length)
     persistent_info = property(lambda self: self.env.persistent_info)
 
@@ -340,7 +347,7 @@ class AutoReset(Wrapper):
 # --------------------------------------------------------------------------- batching
 
 
-class VecEnv:
+class VecEnv(_Forwarding):
     """A batched env: ``vmap`` of a per-env wrapper stack over ``num_envs`` envs.
 
     ``reset(key) -> State`` and ``step(state, action[B, A]) -> State`` with every leaf
@@ -355,17 +362,6 @@ class VecEnv:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.env = env
         self.num_envs = int(num_envs)
-
-    @property
-    def unwrapped(self) -> Env:
-        return self.env.unwrapped if isinstance(self.env, Wrapper) else self.env
-
-    obs_size = property(lambda self: self.env.obs_size)
-    critic_obs_size = property(lambda self: self.env.critic_obs_size)
-    action_size = property(lambda self: self.env.action_size)
-    symmetry = property(lambda self: self.env.symmetry)
-    episode_length = property(lambda self: self.env.episode_length)
-    obs_spec = property(lambda self: self.env.obs_spec)
 
     def mirror_state(self, state: State) -> State:
         """The mirror image of a batched state (needs the task's ``mirror_state``)."""
