@@ -35,7 +35,7 @@ from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
-             "updates_per_call", "out", "name", "devices")
+             "updates_per_call", "out", "name", "devices", "distributed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,9 +191,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
     try:
         cfg, resume = parse_args(argv)
-        built = build(cfg)
         from symmrl.ppo import parallel
 
+        if cfg.distributed:
+            parallel.initialize_distributed()
+        built = build(cfg)
         parallel.check_divisible(cfg.ppo.num_envs, parallel.make_mesh(cfg.devices or None))
     except SystemExit as e:  # tyro: --help (0) or a parse / validation error (2)
         return int(e.code or 0)

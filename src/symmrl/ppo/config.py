@@ -146,7 +146,9 @@ class TrainConfig:
     seeds: int = 1
     """Independent seeds trained together (vmap over the whole train state)."""
     devices: int = 0
-    """Devices to split the env batch over (JAX Mesh + NamedSharding); 0: all local devices."""
+    """Devices to split the env batch over (JAX Mesh + NamedSharding); 0: all devices."""
+    distributed: bool = False
+    """Multi-host: call jax.distributed.initialize() first (coordinator from the environment)."""
     updates_per_call: int = 10
     """PPO updates per jitted host call (lax.scan); logging happens between calls."""
     checkpoint_every: int = 500
