@@ -345,3 +345,12 @@ def test_vec_truncates_at_limit_with_zero_actions(vec_roll):
         if float(trunc[first_end, e]) > 0:
             assert first_end == 39
     assert float(jnp.sum(trunc)) > 0 or float(jnp.sum(term)) > 0
+
+
+def test_command_rounding_is_vx_only():
+    """Reference `_resample_commands`: only vx is discretized to 0.1; a widened vy range
+    (``widen_vy``) gives continuous lateral commands."""
+    env = E.make("stand_turn", randomize=False, widen_vy=True)
+    v = env._vel_from_u(jnp.array([0.37, 0.37]), jnp.array([-0.5, 0.5, -0.2, 0.2]))
+    assert float(v["vx"]) == pytest.approx(-0.1, abs=1e-6)  # −0.13 → −0.1
+    assert float(v["vy"]) == pytest.approx(-0.2 + 0.37 * 0.4, abs=1e-6)  # not rounded

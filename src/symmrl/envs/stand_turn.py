@@ -156,7 +156,7 @@ class StandTurn(Env):
     # ------------------------------------------------------------------ commands
     def _sample_cmd(self, u, h, cmd_range):
         """From ``u[3]`` ~ U(0, 1): heading = h + U(±range) (or + eval_turn); vx, vy
-        uniform in the command ranges, rounded to 0.1 (``u[1:]`` kept for re-derivation)."""
+        uniform in the command ranges, vx rounded to 0.1 (``u[1:]`` kept for re-derivation)."""
         uv = u[1:3]
         if self._test:
             return {"heading": lg.wrap_angle(h + self.config.eval_turn), "u": uv,
@@ -169,8 +169,8 @@ class StandTurn(Env):
         if self._test:
             return {"vx": jnp.zeros(()), "vy": jnp.zeros(())}
         v = cmd_range[0::2] + u * (cmd_range[1::2] - cmd_range[0::2])
-        v = jnp.round(v * 10.0) / 10.0
-        return {"vx": v[0], "vy": v[1]}
+        # the reference discretizes vx only (``commands[:, 0:1]``); vy stays continuous
+        return {"vx": jnp.round(v[0] * 10.0) / 10.0, "vy": v[1]}
 
     # ------------------------------------------------------------------ observation
     def observe(self, data, info) -> tuple[jax.Array, jax.Array]:
