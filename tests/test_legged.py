@@ -1,4 +1,5 @@
-"""Pure parts of symmrl.envs.legged: math, delay buffer, reward terms, curriculum."""
+"""Pure parts of symmrl.envs.legged (math, delay buffer, DR) and symmrl.envs.rewards
+(reward terms, curriculum)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,6 +7,7 @@ import numpy as np
 import pytest
 
 from symmrl.envs import legged as lg
+from symmrl.envs import rewards as rw
 from symmrl.envs.robots import cyberdog2 as cd2
 
 
@@ -54,44 +56,44 @@ def test_delay_lag_grows_by_one_and_stance_is_one():
 def test_reward_terms_by_hand():
     t_early, t_late = jnp.array(5), jnp.array(40)
     flags = jnp.array([1.0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1])
-    assert float(lg.r_collision(flags, t_early)) == 0.0
-    assert float(lg.r_collision(flags, t_late)) == 3.0
-    assert float(lg.r_torque_limits(jnp.array([7.0, -8.0, 5.0]))) == 3.0
-    assert float(lg.r_rear_air(jnp.array([0.0, 0.5]), jnp.array([2.0, 0.0]))) == 2.0
-    assert float(lg.r_rear_air(jnp.array([5.0, 0.5]), jnp.array([2.0, 3.0]))) == 1.0
-    lo, hi = lg.soft_limits(0.95)
+    assert float(rw.r_collision(flags, t_early)) == 0.0
+    assert float(rw.r_collision(flags, t_late)) == 3.0
+    assert float(rw.r_torque_limits(jnp.array([7.0, -8.0, 5.0]))) == 3.0
+    assert float(rw.r_rear_air(jnp.array([0.0, 0.5]), jnp.array([2.0, 0.0]))) == 2.0
+    assert float(rw.r_rear_air(jnp.array([5.0, 0.5]), jnp.array([2.0, 3.0]))) == 1.0
+    lo, hi = rw.soft_limits(0.95)
     q = jnp.asarray((lo + hi) / 2).at[0].set(hi[0] + 0.1)
-    assert abs(float(lg.r_dof_pos_limits(q)) - 0.1) < 1e-6
-    assert float(lg.r_lift_up_linear(jnp.array(0.42))) == pytest.approx(1.0)
-    assert float(lg.r_upright(jnp.array(1.0))) == 1.0
+    assert abs(float(rw.r_dof_pos_limits(q)) - 0.1) < 1e-6
+    assert float(rw.r_lift_up_linear(jnp.array(0.42))) == pytest.approx(1.0)
+    assert float(rw.r_upright(jnp.array(1.0))) == 1.0
     # upright cosine: body x-axis straight up vs yaw-rotated [0.2, 0, 1]
     up = _quat([0, 1, 0], -np.pi / 2)
     c = float(lg.upright_cos(up, (0.2, 0.0, 1.0)))
     assert abs(c - 1 / np.sqrt(1.04)) < 1e-3
     feet = jnp.zeros((4, 3)).at[:, 2].set(0.02)
-    assert float(lg.r_foot_shift(feet, feet, jnp.array(1))) < 1e-5
+    assert float(rw.r_foot_shift(feet, feet, jnp.array(1))) < 1e-5
     moved = feet.at[0, 0].add(-0.3).at[2, 1].add(0.1)
-    assert abs(float(lg.r_foot_shift(moved, feet, jnp.array(1))) - (0.05 + 0.15)) < 1e-5
-    assert float(lg.r_foot_shift(moved, feet, jnp.array(30))) == 0.0
+    assert abs(float(rw.r_foot_shift(moved, feet, jnp.array(1))) - (0.05 + 0.15)) < 1e-5
+    assert float(rw.r_foot_shift(moved, feet, jnp.array(30))) == 0.0
     # clearance: zero in stance phase (C = 1 near f = 0.25), positive in swing (f = 0.75)
     z = jnp.array([0.02, 0.02])
-    assert float(lg.r_feet_clearance(z, jnp.array([0.25, 0.25]), t_late)) < 1e-6
-    sw = float(lg.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_late))
+    assert float(rw.r_feet_clearance(z, jnp.array([0.25, 0.25]), t_late)) < 1e-6
+    sw = float(rw.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_late))
     assert abs(sw - 2 * 0.05**2) < 1e-4
-    assert float(lg.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_early)) == 0.0
+    assert float(rw.r_feet_clearance(z, jnp.array([0.75, 0.75]), t_early)) == 0.0
 
 
 def test_reward_curriculum_update():
     done = jnp.array([1.0, 0.0, 1.0])
     ret = jnp.array([0.5, -9.0, 0.3])
     cl = jnp.array(0.6)
-    assert abs(float(lg.update_reward_curriculum(cl, jnp.array(400), done, ret)) - 0.8) < 1e-6
-    assert float(lg.update_reward_curriculum(cl, jnp.array(401), done, ret)) == pytest.approx(0.6)  # off-beat
-    assert float(lg.update_reward_curriculum(cl, jnp.array(400), done * 0, ret)) == pytest.approx(0.6)
+    assert abs(float(rw.update_reward_curriculum(cl, jnp.array(400), done, ret)) - 0.8) < 1e-6
+    assert float(rw.update_reward_curriculum(cl, jnp.array(401), done, ret)) == pytest.approx(0.6)  # off-beat
+    assert float(rw.update_reward_curriculum(cl, jnp.array(400), done * 0, ret)) == pytest.approx(0.6)
     low = jnp.array([0.1, 9.0, 0.1])  # only the ended envs count
-    assert float(lg.update_reward_curriculum(cl, jnp.array(400), done, low)) == pytest.approx(0.6)
-    assert float(lg.update_reward_curriculum(jnp.array(0.9), jnp.array(200), done, ret)) == pytest.approx(1.0)
-    s = lg.curriculum_scales({"a": -2.0, "b": 1.0}, jnp.array(0.6))
+    assert float(rw.update_reward_curriculum(cl, jnp.array(400), done, low)) == pytest.approx(0.6)
+    assert float(rw.update_reward_curriculum(jnp.array(0.9), jnp.array(200), done, ret)) == pytest.approx(1.0)
+    s = rw.curriculum_scales({"a": -2.0, "b": 1.0}, jnp.array(0.6))
     assert abs(float(s["a"]) + 1.2) < 1e-6 and float(s["b"]) == pytest.approx(1.0)
 
 

@@ -2,8 +2,8 @@
 
 Owns: quaternion helpers (wxyz, MuJoCo order), the per-substep PD loop with the
 reference action delay, contact-force and height queries on MJX data, domain
-randomization (sampling and writing the per-env parameters into the model), pushes,
-the shared reward terms as pure functions and the negative-scale reward curriculum.
+randomization (sampling and writing the per-env parameters into the model), pushes.
+The reward terms and the reward curriculum are in `symmrl.envs.rewards`.
 
 Everything here acts on one unbatched env; `VecEnv` vmaps it. Per-env DR parameters
 live in ``info["dr"]`` (kept across auto-resets), motor gain factors in
@@ -58,6 +58,13 @@ def heading(q: jax.Array) -> jax.Array:
     """Heading: atan2 of the yaw-rotated body x-axis (= 2·atan2(z, w) of the twist)."""
     f = quat_rotate(yaw_quat(q), jnp.array([1.0, 0.0, 0.0]))
     return jnp.arctan2(f[1], f[0])
+
+
+def upright_cos(quat: jax.Array, upright_vec: Sequence[float]) -> jax.Array:
+    """cos between the body x-axis (world) and the yaw-rotated ``upright_vec``."""
+    u = jnp.asarray(upright_vec, quat.dtype)
+    u = quat_rotate(yaw_quat(quat), u / jnp.linalg.norm(u))
+    return jnp.dot(quat_rotate(quat, jnp.array([1.0, 0.0, 0.0])), u)
 
 
 # --------------------------------------------------------------------------- model ids
@@ -309,122 +316,3 @@ def push(u: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:
     kick = max_v * (2.0 * u[:2] - 1.0)
     return qvel + jnp.concatenate([kick, jnp.zeros(qvel.shape[0] - 2, qvel.dtype)])
 
-
-# --------------------------------------------------------------------------- rewards
-# Raw (unscaled) terms, each a pure function; tasks scale by scale·dt·curriculum.
-
-
-def r_feet_slip(foot_vxy: jax.Array, foot_wz: jax.Array, foot_h: jax.Array) -> jax.Array:
-    """Σ over feet lower than 3 cm of |v_xy|² + (ω_z/π)². Shapes [4, 2], [4], [4]."""
-    low = foot_h < 0.03
-    return jnp.sum(low * (jnp.sum(foot_vxy**2, -1) + (foot_wz / jnp.pi) ** 2))
-
-
-def r_collision(flags: jax.Array, t: jax.Array) -> jax.Array:
-    """Number of penalised bodies in contact (|F| > 0.1), only after the first 30 steps."""
-    return jnp.sum(flags) * (t > 30).astype(flags.dtype)
-
-
-def r_torque_limits(tau: jax.Array, soft: float = 6.0) -> jax.Array:
-    return jnp.sum(jax.nn.relu(jnp.abs(tau) - soft))
-
-
-def r_rear_air(rear_foot_fz: jax.Array, rear_calf_fz: jax.Array) -> jax.Array:
-    """1[both rear feet unloaded] + #rear calves loaded while their foot is not."""
-    foot_air = rear_foot_fz < 1.0
-    n = jnp.all(foot_air) + jnp.sum((rear_calf_fz >= 1.0) & foot_air)
-    return n.astype(rear_foot_fz.dtype)
-
-
-def r_action_rate(a: jax.Array, a_prev: jax.Array) -> jax.Array:
-    return jnp.sum((a - a_prev) ** 2)
-
-
-def r_action_q_diff(a: jax.Array, q_pre: jax.Array, t: jax.Array) -> jax.Array:
-    """Σ(q0 + 0.25a − q)² with the pre-step q, only while t ≤ 30."""
-    return jnp.sum((cd2.joint_targets(a) - q_pre) ** 2) * (t <= 30)
-
-
-def r_dof_vel(qd: jax.Array) -> jax.Array:
-    return jnp.sum(qd**2)
-
-
-def r_dof_acc(qd: jax.Array, qd_prev: jax.Array, dt: float) -> jax.Array:
-    return jnp.sum(((qd_prev - qd) / dt) ** 2)
-
-
-def soft_limits(frac: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
-    """Joint limits shrunk to ``frac`` of each range about its centre."""
-    mid = 0.5 * (cd2.JOINT_LOWER + cd2.JOINT_UPPER)
-    half = 0.5 * frac * (cd2.JOINT_UPPER - cd2.JOINT_LOWER)
-    return mid - half, mid + half
-
-
-def r_dof_pos_limits(q: jax.Array) -> jax.Array:
-    lo, hi = soft_limits(0.95)
-    return jnp.sum(jax.nn.relu(lo - q) + jax.nn.relu(q - hi))
-
-
-def upright_cos(quat: jax.Array, upright_vec: Sequence[float]) -> jax.Array:
-    """cos between the body x-axis (world) and the yaw-rotated ``upright_vec``."""
-    u = jnp.asarray(upright_vec, quat.dtype)
-    u = quat_rotate(yaw_quat(quat), u / jnp.linalg.norm(u))
-    return jnp.dot(quat_rotate(quat, jnp.array([1.0, 0.0, 0.0])), u)
-
-
-def r_upright(c: jax.Array) -> jax.Array:
-    return (0.5 * c + 0.5) ** 2
-
-
-def r_lift_up_linear(h: jax.Array) -> jax.Array:
-    return jnp.clip((h - 0.15) / 0.27, 0.0, 1.0)
-
-
-def r_foot_shift(feet: jax.Array, feet_init: jax.Array, t: jax.Array,
-                 terrain_z: jax.Array | float = 0.0) -> jax.Array:
-    """While t < 30: rear feet drift from (xy_init, 0.02) + front feet moving back/sideways.
-
-    ``feet``, ``feet_init`` ``[4, 3]`` (FL, FR, RL, RR), world frame.
-    """
-    rear_goal = jnp.concatenate([feet_init[2:, :2], jnp.full((2, 1), 0.02) + terrain_z], -1)
-    rear = jnp.mean(jnp.linalg.norm(feet[2:] - rear_goal, axis=-1))
-    dx = jax.nn.relu(feet_init[:2, 0] - feet[:2, 0])
-    dy = jnp.abs(feet[:2, 1] - feet_init[:2, 1])
-    front = jnp.mean(jnp.sqrt(dx**2 + dy**2 + 1e-12))
-    return (rear + front) * (t < 30)
-
-
-def _phi(x: jax.Array, sigma: float = 0.07) -> jax.Array:
-    return jax.scipy.stats.norm.cdf(x, scale=sigma)
-
-
-def r_feet_clearance(rear_z: jax.Array, rear_phase: jax.Array, t: jax.Array,
-                     terrain_z: jax.Array | float = 0.0) -> jax.Array:
-    """Rear-foot swing-height tracking (stand/slope), only after t > 30. Shapes [2]."""
-    f = jnp.mod(rear_phase, 1.0)
-    phat = 1.0 - jnp.abs(1.0 - 2.0 * jnp.clip(2.0 * f - 1.0, 0.0, 1.0))
-    c = _phi(f) * (1 - _phi(f - 0.5)) + _phi(f - 1.0) * (1 - _phi(f - 1.5))
-    err = (0.05 * phat + terrain_z + 0.02 - rear_z) ** 2
-    return jnp.sum(err * (1.0 - c)) * (t > 30)
-
-
-# --------------------------------------------------------------------------- curriculum
-
-
-def curriculum_scales(scales: dict[str, float], cl: jax.Array) -> dict[str, jax.Array]:
-    """Negative scales multiplied by the curriculum factor ``cl``; positive unchanged."""
-    return {k: (s * cl if s < 0 else jnp.asarray(s, float)) for k, s in scales.items()}
-
-
-def update_reward_curriculum(cl: jax.Array, step: jax.Array, done: jax.Array,
-                             returns: jax.Array, *, every: int = 200, threshold: float = 0.2,
-                             cl_step: float = 0.2) -> jax.Array:
-    """The reference reward curriculum on a batch (``done``, ``returns`` ``[B]``).
-
-    Every ``every`` global steps, if some env ended and the mean return of those that
-    ended exceeds ``threshold``, the factor grows by ``cl_step`` (capped at 1).
-    """
-    n = jnp.sum(done)
-    mean_ret = jnp.sum(done * returns) / jnp.maximum(n, 1)
-    grow = (step % every == 0) & (n > 0) & (mean_ret > threshold)
-    return jnp.where(grow, jnp.minimum(cl + cl_step, 1.0), cl)

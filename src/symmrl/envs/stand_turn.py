@@ -2,8 +2,10 @@
 commanded headings. Registered as ``"stand_turn"`` (``symmrl.envs.make``).
 
 Actor frame (47; 3 frames = 141 via `ObsHistory`) and critic extras (35; 176 in all)
-are declared below as named terms with their mirror representations. Shared machinery
-(delayed PD loop, contacts, DR, reward terms, curriculum) lives in `symmrl.envs.legged`.
+are declared in `symmrl.envs.stand_turn_obs` as named terms with their mirror
+representations. Shared machinery
+(delayed PD loop, contacts, DR) lives in `symmrl.envs.legged`, the reward terms and
+curriculum in `symmrl.envs.rewards`.
 """
 
 from __future__ import annotations
@@ -17,20 +19,18 @@ import numpy as np
 from mujoco import mjx
 
 from symmrl.envs import legged as lg
+from symmrl.envs import rewards as rw
+from symmrl.envs import stand_turn_obs as sto
 from symmrl.envs.base import Env, State
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.symmetry import (
-    MDPSymmetry,
-    ObsSpec,
-    SignedPerm,
-    Term,
-    axial_vector,
-    invariant,
-    polar_vector,
-    quadruped_joints,
-    quadruped_legs,
-    swap_pair,
+from symmrl.envs.stand_turn_obs import (
+    ALLOWED_INITIAL,
+    CONTACT_BODIES,
+    EXTRAS_SPEC,
+    FRAME_SPEC,
+    TERMINATE_BODIES,
 )
+from symmrl.symmetry import MDPSymmetry, SignedPerm, quadruped_joints
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "StandTurn", "StandTurnConfig", "make_env"]
 
@@ -67,40 +67,6 @@ class StandTurnConfig:
     upright_vec: tuple[float, float, float] = _f((0.2, 0.0, 1.0), "target body x-axis")
     base_z: float = _f(cd2.SIT_BASE_HEIGHT, "initial base height, m")
     dr: lg.DRConfig = _f(lg.DRConfig(), "domain-randomization ranges")
-
-
-# --------------------------------------------------------------------------- obs layout
-
-# Contact-flag bodies, in the reference's `penalize_contacts_on` order.
-CONTACT_BODIES = ("base", "FR_thigh", "FL_thigh", "FR_calf", "FL_calf", "FR_foot", "FL_foot",
-                  "RL_calf", "RR_calf", "RL_thigh", "RR_thigh")
-TERMINATE_BODIES = CONTACT_BODIES[:7] + ("RL_thigh", "RR_thigh")
-ALLOWED_INITIAL = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
-
-FRAME_SPEC = ObsSpec((
-    Term("gravity", polar_vector(), "projected gravity Rᵀ(0, 0, −1); noise ±0.05"),
-    Term("forward", polar_vector(), "projected forward Rᵀe_x; noise ±0.05"),
-    # stored as [vy, vx, ω] so the pseudo-vector signs (−1, +1, −1) mirror it
-    Term("command", axial_vector(), "[vy·2, vx·2, ω_cmd·0.25]"),
-    Term("joint_pos", quadruped_joints(), "q − q0, rad; noise ±0.01"),
-    Term("joint_vel", quadruped_joints(), "q̇·0 (always zero, as the reference)"),
-    Term("last_action", quadruped_joints(), "previous policy action"),
-    Term("clock", swap_pair(), "[sin 2π f_RL, sin 2π f_RR]; mirror = phase + 0.5"),
-))
-EXTRAS_SPEC = ObsSpec((
-    Term("base_lin_vel", polar_vector(), "base velocity, body frame, ×2"),
-    Term("base_ang_vel", axial_vector(), "base angular velocity, body frame, ×0.25"),
-    Term("friction", invariant(1), "robot friction μ − 2"),
-    Term("restitution", invariant(1), "(e − 0.2)/0.2 (observed only)"),
-    Term("joint_friction", quadruped_legs(3), "(frictionloss − 0.055)/0.025"),
-    Term("com", polar_vector(), "base COM offset / (0.01, 1e-5, 0.01)"),
-    Term("mass", invariant(1), "base mass offset / 0.5"),
-    Term("contacts", SignedPerm.concat([invariant(1)] + [swap_pair()] * 5),
-         "|F| > 0.1 N on " + ", ".join(CONTACT_BODIES)),
-))
-_STATIC_REP = {  # mirror of per-joint / per-leg info entries
-    "joint": quadruped_joints(), "joint_perm": quadruped_legs(3), "leg": quadruped_legs(1),
-}
 
 
 class StandTurn(Env):
@@ -175,38 +141,13 @@ class StandTurn(Env):
     # ------------------------------------------------------------------ observation
     def observe(self, data, info) -> tuple[jax.Array, jax.Array]:
         """Noise-free (frame [47], extras [35]) from qpos/qvel and info (no forward)."""
-        quat, ids = data.qpos[3:7], self.ids
-        h = lg.heading(quat)
-        cmd = info["cmd"]
-        w_cmd = jnp.clip(0.5 * lg.wrap_angle(cmd["heading"] - h), -jnp.pi / 4, jnp.pi / 4) * 2
-        g = info["clock"]
-        frame = FRAME_SPEC.build({
-            "gravity": lg.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0])),
-            "forward": lg.quat_rotate_inv(quat, jnp.array([1.0, 0.0, 0.0])),
-            "command": jnp.stack([cmd["vy"] * 2.0, cmd["vx"] * 2.0, w_cmd * 0.25]),
-            "joint_pos": data.qpos[ids.qadr] - jnp.asarray(cd2.DEFAULT_ANGLES),
-            "joint_vel": data.qvel[ids.dadr] * 0.0,
-            "last_action": info["last_action"],
-            "clock": jnp.sin(2 * jnp.pi * jnp.stack([g, g + 0.5])),
-        }, xp=jnp)
-        dr = info["dr"]
-        extras = EXTRAS_SPEC.build({
-            "base_lin_vel": lg.quat_rotate_inv(quat, data.qvel[0:3]) * 2.0,
-            "base_ang_vel": data.qvel[3:6] * 0.25,
-            "friction": (dr["friction"] - 2.0)[None],
-            "restitution": ((dr["restitution"] - 0.2) / 0.2)[None],
-            "joint_friction": (dr["frictionloss"] - 0.055) / 0.025,
-            "com": dr["com"] / jnp.array([0.01, 1e-5, 0.01]),
-            "mass": (dr["base_mass"] / 0.5)[None],
-            "contacts": info["contacts"],
-        }, xp=jnp)
-        return frame, extras
+        return sto.observe(data, info, self.ids)
 
     def _noisy(self, u, frame):
         """Adds the obs noise U(±scale) from ``u[47]`` ~ U(0, 1) (none when off)."""
         if not self._noise:
             return frame
-        return frame + (2.0 * u - 1.0) * jnp.asarray(_NOISE_SCALE, frame.dtype)
+        return frame + (2.0 * u - 1.0) * jnp.asarray(sto.NOISE_SCALE, frame.dtype)
 
     # ------------------------------------------------------------------ reset
     def reset(self, key: jax.Array) -> State:
@@ -319,26 +260,26 @@ class StandTurn(Env):
         v_yaw = lg.quat_rotate_inv(lg.yaw_quat(quat), qvel[0:3])
         err_h = lg.wrap_angle(cmd["heading"] - h)
         raw = {
-            "feet_slip": lg.r_feet_slip(foot_v[:, :2], cvel[:, 2], feet[:, 2]),
-            "feet_clearance_cmd_linear": lg.r_feet_clearance(
+            "feet_slip": rw.r_feet_slip(foot_v[:, :2], cvel[:, 2], feet[:, 2]),
+            "feet_clearance_cmd_linear": rw.r_feet_clearance(
                 feet[2:, 2], jnp.stack([clock, clock + 0.5]), t),
-            "collision": lg.r_collision(contacts, t),
-            "torque_limits": lg.r_torque_limits(aux["tau"]),
+            "collision": rw.r_collision(contacts, t),
+            "torque_limits": rw.r_torque_limits(aux["tau"]),
             "tracking_lin_vel": jnp.exp(-((cmd["vx"] - v_yaw[0]) ** 2
                                           + (cmd["vy"] - v_yaw[1]) ** 2) / 0.05) * gate,
             "tracking_ang_vel": jnp.exp(-((err_h / jnp.pi) ** 2) / 0.05) * gate,
-            "rear_air": lg.r_rear_air(force[self._rear_foot_idx, 2],
+            "rear_air": rw.r_rear_air(force[self._rear_foot_idx, 2],
                                       force[self._rear_calf_idx, 2]),
-            "action_rate": lg.r_action_rate(a, info["last_action"]),
-            "action_q_diff": lg.r_action_q_diff(a, q_pre, t),
-            "dof_vel": lg.r_dof_vel(qd),
-            "dof_acc": lg.r_dof_acc(qd, info["last_qvel"], self.dt),
-            "dof_pos_limits": lg.r_dof_pos_limits(q),
-            "upright": lg.r_upright(c),
-            "lift_up_linear": lg.r_lift_up_linear(z),
-            "foot_shift": lg.r_foot_shift(feet, feet_init, t),
+            "action_rate": rw.r_action_rate(a, info["last_action"]),
+            "action_q_diff": rw.r_action_q_diff(a, q_pre, t),
+            "dof_vel": rw.r_dof_vel(qd),
+            "dof_acc": rw.r_dof_acc(qd, info["last_qvel"], self.dt),
+            "dof_pos_limits": rw.r_dof_pos_limits(q),
+            "upright": rw.r_upright(c),
+            "lift_up_linear": rw.r_lift_up_linear(z),
+            "foot_shift": rw.r_foot_shift(feet, feet_init, t),
         }
-        scales = lg.curriculum_scales(REWARD_SCALES, shared["cl"])
+        scales = rw.curriculum_scales(REWARD_SCALES, shared["cl"])
         terms = {k: v * scales[k] * self.dt for k, v in raw.items()}
         reward = jnp.maximum(sum(terms.values()), 0.0)
         metrics = {f"reward/{k}": v for k, v in terms.items()}
@@ -374,7 +315,7 @@ class StandTurn(Env):
         sh = state.info["shared"]
         done = ((state.terminated > 0) | (state.truncated > 0)).astype(jnp.float32)
         step = sh["step"][0]
-        cl = lg.update_reward_curriculum(
+        cl = rw.update_reward_curriculum(
             sh["cl"][0], step, done, state.info["episode_return"], cl_step=cfg.cl_step)
         n = jnp.sum(done)
         lin = jnp.sum(done * state.info["final_track_lin"]) / jnp.maximum(n, 1.0)
@@ -399,7 +340,7 @@ class StandTurn(Env):
         the stacked history, plus extras), so it applies to `VecEnv` per-env states
         (``jax.vmap(env.mirror_state)``). Task info is mirrored entry by entry.
         """
-        J, L3, L1 = _STATIC_REP["joint"], _STATIC_REP["joint_perm"], _STATIC_REP["leg"]
+        J, L3, L1 = sto.STATIC_REP["joint"], sto.STATIC_REP["joint_perm"], sto.STATIC_REP["leg"]
         ids, d, info = self.ids, state.data, state.info
         root_p, root_v = SignedPerm([0, 1, 2, 3, 4, 5, 6], [1, -1, 1, 1, -1, 1, -1]), \
             SignedPerm([0, 1, 2, 3, 4, 5], [1, -1, 1, -1, 1, -1])
@@ -429,23 +370,13 @@ class StandTurn(Env):
                              critic_obs=self._mirror_obs(state.critic_obs), info=new)
 
     def _mirror_obs(self, x: jax.Array) -> jax.Array:
-        f, e = FRAME_SPEC.size, EXTRAS_SPEC.size
-        n, rem = divmod(x.shape[-1], f)
-        if rem == 0:
-            return FRAME_SPEC.rep.tile(n)(x)
-        n = (x.shape[-1] - e) // f
-        return FRAME_SPEC.rep.tile(n).concat(EXTRAS_SPEC.rep)(x)
-
+        return sto.mirror_obs(x)
 
 DATA_INPUTS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state",
                "ctrl", "qfrc_applied", "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat",
                "userdata")
 """``mjx.Data`` fields that ``mjx.step`` reads (state, controls, inputs); the rest it
 recomputes from these before use."""
-
-_NOISE_SCALE = np.zeros(FRAME_SPEC.size, np.float32)
-for _name, _s in (("gravity", 0.05), ("forward", 0.05), ("joint_pos", 0.01)):
-    _NOISE_SCALE[FRAME_SPEC.slice(_name)] = _s
 
 _EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upright",
               "eval/rear_height")
