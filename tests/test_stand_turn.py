@@ -14,7 +14,7 @@ from mujoco import mjx
 import symmrl.envs as E
 from symmrl.envs.base import State
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.envs.stand_turn import EXTRAS_SPEC, REWARD_SCALES
+from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, REWARD_SCALES
 
 
 @pytest.fixture(scope="module")
@@ -354,3 +354,29 @@ def test_command_rounding_is_vx_only():
     v = env._vel_from_u(jnp.array([0.37, 0.37]), jnp.array([-0.5, 0.5, -0.2, 0.2]))
     assert float(v["vx"]) == pytest.approx(-0.1, abs=1e-6)  # −0.13 → −0.1
     assert float(v["vy"]) == pytest.approx(-0.2 + 0.37 * 0.4, abs=1e-6)  # not rounded
+
+
+def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_step):
+    """Sit pose at z = 0.11 (reference): feet spheres 1–3 cm into the floor, nothing else
+    touching; zero actions then stand the robot up on four feet within 10 steps without
+    terminating (measured: z 0.11 → 0.216, front-foot flags on, rear feet loaded)."""
+    s = pure.reset(jax.random.PRNGKey(0))
+    mj, ids = pure.mj_model, pure.ids
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
+    mujoco.mj_forward(mj, d)
+    feet_z = d.xpos[ids.feet, 2]
+    assert float(s.data.qpos[2]) == pytest.approx(0.11, abs=1e-6)
+    assert np.all(feet_z - cd2.FOOT_RADIUS < -0.004) and np.all(feet_z - cd2.FOOT_RADIUS > -0.035)
+    touching = {mj.geom(c.geom2).name for c in d.contact[:d.ncon] if c.dist < 0}
+    assert touching <= set(cd2.FOOT_NAMES) and len(touching) >= 3
+    z = []
+    for _ in range(10):
+        s = pure_step(s, jnp.zeros(12))
+        assert float(s.terminated) == 0.0 and bool(jnp.isfinite(s.reward))
+        z.append(float(s.data.qpos[2]))
+    assert 0.18 < z[-1] < 0.26 and z[-1] > z[0]
+    flags = dict(zip(CONTACT_BODIES, np.asarray(s.info["contacts"])))
+    assert flags["FR_foot"] == 1 and flags["FL_foot"] == 1 and flags["base"] == 0
+    assert float(s.metrics["reward/rear_air"]) == 0.0  # both rear feet carry load
+    assert np.all(np.asarray(s.data.xpos[ids.feet, 2]) < 0.03)
