@@ -100,3 +100,15 @@ def test_variant_solves_probe(variant):
           f"{time.time() - t0:.0f} s")
     assert first < 10.0, first  # the initial (random) policy
     assert last > THRESHOLD, (first, last)
+
+
+def test_random_episode_start_spreads_the_time_limit_counters():
+    env = make("probe", num_envs=64)
+    on = Trainer(env, TINY.__class__(**{**TINY.__dict__, "num_envs": 64}), "ppo")
+    off = Trainer(env, TINY.__class__(**{**TINY.__dict__, "num_envs": 64,
+                                          "random_episode_start": False}), "ppo")
+    steps_on = np.asarray(on.init_seeds(0, 1).env_state.info["episode_step"])
+    steps_off = np.asarray(off.init_seeds(0, 1).env_state.info["episode_step"])
+    assert (steps_off == 0).all()
+    assert steps_on.min() >= 0 and steps_on.max() < env.episode_length
+    assert len(np.unique(steps_on)) > 10

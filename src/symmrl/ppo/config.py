@@ -91,6 +91,8 @@ class PPOConfig:
     """Initial policy standard deviation (state independent)."""
     obs_clip: float = 10.0
     """Clip normalised observations to +-obs_clip."""
+    random_episode_start: bool = True
+    """Start training with random elapsed episode steps, so time-limit resets are spread out."""
 
     def __post_init__(self):
         for name in ("num_envs", "num_steps", "num_epochs", "num_minibatches"):

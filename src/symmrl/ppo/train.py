@@ -93,14 +93,19 @@ class Trainer:
 
     def init(self, key: jax.Array) -> TrainState:
         """A fresh train state (networks, optimiser, normalisers, env reset)."""
-        k_net, k_env, k_run = jax.random.split(key, 3)
+        k_net, k_env, k_run, k_start = jax.random.split(key, 4)
         params = self.ac.init(k_net)
+        env_state = self.env.reset(k_env)
+        if self.cfg.random_episode_start and "episode_step" in env_state.info:
+            # as the reference: the first episodes start part-way, desynchronising truncations
+            steps = jax.random.randint(k_start, (self.cfg.num_envs,), 0, self.env.episode_length)
+            env_state = env_state.replace(info={**env_state.info, "episode_step": steps})
         return TrainState(
             params=params,
             opt_state=self.tx.init(params),
             obs_stats=init_stats(self.symmetry.obs.size),
             critic_stats=init_stats(self.symmetry.critic_obs.size),
-            env_state=self.env.reset(k_env),
+            env_state=env_state,
             key=k_run,
             learning_rate=jnp.asarray(self.cfg.learning_rate, jnp.float32),
             update=jnp.zeros((), jnp.int32),
