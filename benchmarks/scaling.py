@@ -13,10 +13,10 @@ gradients reduced by XLA), timed after compiling. Efficiency = sps(n) / (n · sp
 from __future__ import annotations
 
 import argparse
-import time
 import warnings
 
 import jax
+from train_throughput import time_updates  # benchmarks/ is on sys.path when run as a script
 
 from symmrl.envs import make
 from symmrl.ppo import parallel
@@ -31,14 +31,7 @@ def bench(task: str, variant: str, n: int, per_device: int, updates: int) -> tup
     mesh = parallel.make_mesh(n)
     state = parallel.shard_state(trainer.init_seeds(0, 1), mesh)
     run = parallel.sharded_runner(trainer, updates, mesh, state)
-    t0 = time.perf_counter()
-    state, _ = run(state)
-    jax.block_until_ready(state)
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    state, m = run(state)
-    jax.block_until_ready(m)
-    return cfg.batch_size * updates / (time.perf_counter() - t0), compile_s
+    return time_updates(run, state, cfg.batch_size * updates)
 
 
 def main():

@@ -39,19 +39,25 @@ def bench_env(env, steps: int) -> float:
     return n * steps / (time.perf_counter() - t0)
 
 
-def bench_variant(env, cfg: PPOConfig, variant: str, updates: int) -> tuple[float, float]:
-    trainer = Trainer(env, cfg, variant)
-    state = trainer.init_seeds(0, 1)
+def time_updates(run, state, steps_per_call: int) -> tuple[float, float]:
+    """``(env steps/s, compile s)`` of a jitted ``state -> (state, metrics)`` runner.
+
+    The first call compiles and warms up; the second is timed.
+    """
     t0 = time.perf_counter()
-    run = trainer.runner(updates)
     state, _ = run(state)
     jax.block_until_ready(state)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     state, m = run(state)
     jax.block_until_ready(m)
-    dt = time.perf_counter() - t0
-    return cfg.num_envs * cfg.num_steps * updates / dt, compile_s
+    return steps_per_call / (time.perf_counter() - t0), compile_s
+
+
+def bench_variant(env, cfg: PPOConfig, variant: str, updates: int) -> tuple[float, float]:
+    trainer = Trainer(env, cfg, variant)
+    return time_updates(trainer.runner(updates), trainer.init_seeds(0, 1),
+                        cfg.batch_size * updates)
 
 
 def main():
