@@ -125,3 +125,22 @@ def test_stand_turn_cli_smoke(tmp_path):
                     "--settle-s", "0"]) == 0
     res = json.loads((run / "eval.json").read_text())
     assert set(res["summary"]) == {"left", "right", "rsi"}
+
+
+def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, capsys):
+    cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
+    argv = ["--config", cfg_path, "--variant", "ppo", "--total-steps", "256", "--out",
+            str(tmp_path), "--name", "run", "--time-limit", "1e-6", *TINY]
+    assert train.main(argv) == 0  # stops after the first host call (2 of 8 updates)
+    run = tmp_path / "run"
+    assert "stopped early (time limit) at update 2/8" in capsys.readouterr().out
+    assert os.path.exists(run / "policy" / "policy.yaml")
+    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 2
+    assert sorted(os.listdir(run / "checkpoints")) == ["2"]
+    assert train.main(["--resume", str(run), "--time-limit", "0"]) == 0
+    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 8
+
+
+def test_time_limit_must_be_non_negative(capsys):
+    assert train.main(["--task", "probe", "--time-limit", "-1"]) == 2
+    assert "time_limit must be >= 0" in capsys.readouterr().err

@@ -11,6 +11,8 @@ preset (``--config``; or, when resuming, the run's own ``config.yaml``) < comman
 flags. The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
 (TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
 and, at the end, ``policy/`` (normaliser + actor parameters, dense export for eqic).
+``--time-limit SECONDS``, SIGTERM or Ctrl-C stop at the next host call and still write
+the checkpoint and ``policy/``; ``--resume`` goes on from there.
 
 This module is the Python outside: it builds the env and `Trainer`, then alternates
 jitted calls of ``updates_per_call`` PPO updates with logging and checkpoints.
@@ -22,7 +24,10 @@ import argparse
 import dataclasses
 import datetime
 import os
+import signal
 import sys
+import threading
+import time
 import warnings
 from collections.abc import Sequence
 from typing import Annotated, Any
@@ -35,7 +40,7 @@ from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
-             "updates_per_call", "out", "name", "devices", "distributed")
+             "updates_per_call", "out", "name", "devices", "distributed", "time_limit")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,6 +124,38 @@ def _new_run_dir(cfg: TrainConfig) -> str:
     return run_dir
 
 
+class _StopFlag:
+    """Asks the training loop to stop at the next host call: after ``time_limit`` seconds
+    (0: never) or on SIGTERM / SIGINT, so that ``timeout`` or Ctrl-C still leave a final
+    checkpoint and policy. A second signal interrupts at once."""
+
+    def __init__(self, time_limit: float):
+        self.deadline = time.monotonic() + time_limit if time_limit else None
+        self.signal: str | None = None
+        self.old: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self.old[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        if self.signal is not None:  # second signal: the previous behaviour
+            self.restore()
+            signal.raise_signal(signum)
+        self.signal = signal.Signals(signum).name
+
+    def reason(self) -> str | None:
+        if self.signal:
+            return self.signal
+        if self.deadline is not None and time.monotonic() >= self.deadline:
+            return "time limit"
+        return None
+
+    def restore(self) -> None:
+        for sig, handler in self.old.items():
+            signal.signal(sig, handler)
+        self.old = {}
+
+
 def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
     """What `symmrl.eval` needs to rebuild the actor."""
     return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
@@ -165,6 +202,7 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
               f"device(s)")
     runners: dict[int, Any] = {}
     u = start
+    stop = _StopFlag(cfg.time_limit)
     try:
         while u < total:
             k = min(cfg.updates_per_call, total - u)
@@ -177,10 +215,16 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
                 ckpt.save(u, state)
-        if ckpt.latest_step() != total:
-            ckpt.save(total, state)
+            if stop.reason():
+                break
+        if u < total:
+            log.write(f"stopped early ({stop.reason()}) at update {u}/{total}; "
+                      f"continue with --resume {run_dir}")
+        if ckpt.latest_step() != u:
+            ckpt.save(u, state)
         save_policy(os.path.join(run_dir, "policy"), trainer, state, policy_meta(cfg, trainer))
     finally:
+        stop.restore()
         log.close()
         ckpt.close()
     print(f"done: {run_dir}", flush=True)

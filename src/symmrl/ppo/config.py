@@ -157,6 +157,9 @@ class TrainConfig:
     """Save a checkpoint every this many updates (and always at the end); 0: only at the end."""
     keep_checkpoints: int = 3
     """How many recent checkpoints to keep."""
+    time_limit: float = 0.0
+    """Wall-clock seconds after which training stops early, saving a checkpoint and the
+    policy (--resume continues to total_steps); 0: no limit. SIGTERM / Ctrl-C do the same."""
     out: str = "runs"
     """Parent directory of run directories."""
     name: str = ""
@@ -176,6 +179,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if not isinstance(self.devices, int) or self.devices < 0:
             raise ValueError(f"devices must be >= 0 (0: all local devices), got {self.devices!r}")
+        if not self.time_limit >= 0:
+            raise ValueError(f"time_limit must be >= 0 seconds (0: none), got {self.time_limit!r}")
         if self.checkpoint_every < 0:
             raise ValueError(f"checkpoint_every must be >= 0, got {self.checkpoint_every}")
         if isinstance(self.env, dict):
