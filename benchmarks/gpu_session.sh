@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Every GPU figure of the project in one device call that ends within BUDGET seconds
+# (default 570): nets, env throughput, training throughput, then stand_turn training of
+# ppo / aug / eqic sharing what time is left. Each stage writes $OUT/<stage>.txt as it
+# finishes, so a call cut short still returns the stages done.
+#   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
+# TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
+set -u
+out=${OUT:-.}
+budget=${BUDGET:-570}
+t0=$(date +%s)
+left() { echo $(( budget - ($(date +%s) - t0) )); }
+stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
+  local name=$1 cap=$2; shift 2
+  local t=$(left); [ "$t" -gt "$cap" ] && t=$cap
+  [ "$t" -le 10 ] && { echo "skip $name: no time left"; return; }
+  echo "== $name (cap ${t}s) $(date -u +%H:%M:%S)"
+  timeout "$t" "$@" 2>&1 | tee "$out/$name.txt"
+}
+stage nets 90 python3 benchmarks/nets.py --repeats 5
+stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
+stage train_throughput 170 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
+per=$(( ($(left) - 20) / 3 ))
+if [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
+  echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
+  TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
+    2000000000 --updates-per-call 10
+else
+  echo "skip training: ${per}s per variant left"
+fi
+echo "done in $(( $(date +%s) - t0 ))s"
