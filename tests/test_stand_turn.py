@@ -380,3 +380,23 @@ def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_step):
     assert flags["FR_foot"] == 1 and flags["FL_foot"] == 1 and flags["base"] == 0
     assert float(s.metrics["reward/rear_air"]) == 0.0  # both rear feet carry load
     assert np.all(np.asarray(s.data.xpos[ids.feet, 2]) < 0.03)
+
+
+def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
+    """The sit pose puts the calves (135°) near their 145° limit: a policy that holds it
+    (a = (q − q0)/0.25) is ended at t = 4 by "joint within 5° of its limit (t > 3)", and
+    ``term/*`` names that cause alone (measured with 64 randomised envs: all at t = 4)."""
+    s = pure.reset(jax.random.PRNGKey(1))
+    qadr = pure.ids.qadr
+    for t in range(1, 5):
+        hold = (s.data.qpos[qadr] - jnp.asarray(cd2.DEFAULT_ANGLES)) / 0.25
+        s = pure_step(s, hold)
+        causes = {k: float(v) for k, v in s.metrics.items() if k.startswith("term/")}
+        assert set(causes) == {"term/contact", "term/joint_limit", "term/stand_air",
+                               "term/abrupt"}
+        assert float(s.terminated) == float(any(causes.values()))
+        if t < 4:
+            assert float(s.terminated) == 0.0
+    assert float(s.terminated) == 1.0
+    assert causes == {"term/contact": 0.0, "term/joint_limit": 1.0, "term/stand_air": 0.0,
+                      "term/abrupt": 0.0}

@@ -180,7 +180,7 @@ class StandTurn(Env):
         frame, extras = self.observe(data, info)
         frame = self._noisy(u_noise, frame)
         metrics = {f"reward/{k}": jnp.zeros(()) for k in REWARD_SCALES}
-        metrics.update({k: jnp.zeros(()) for k in _EVAL_KEYS})
+        metrics.update({k: jnp.zeros(()) for k in (*_EVAL_KEYS, *_TERM_KEYS)})
         return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
                      reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
                      info=info, metrics=metrics)
@@ -251,7 +251,9 @@ class StandTurn(Env):
         early = (t > 3) & (t <= 30)
         stand_air = early & jnp.any(feet[2:, 2] > 0.06)
         abrupt = early & jnp.any(jnp.abs(q - q_pre) > 0.3)
-        terminated = (touch & ~allowed) | (near_limit & (t > 3)) | stand_air | abrupt
+        causes = {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
+                  "stand_air": stand_air, "abrupt": abrupt}
+        terminated = causes["contact"] | causes["joint_limit"] | stand_air | abrupt
 
         # rewards
         c = lg.upright_cos(quat, cfg.upright_vec)
@@ -288,6 +290,7 @@ class StandTurn(Env):
             "eval/speed_xy": jnp.linalg.norm(qvel[0:2]),
             "eval/upright": (c > 0.9).astype(c.dtype), "eval/rear_height": z,
         })
+        metrics.update({f"term/{k}": v.astype(reward.dtype) for k, v in causes.items()})
 
         ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
         new_info = {
@@ -380,6 +383,8 @@ recomputes from these before use."""
 
 _EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upright",
               "eval/rear_height")
+_TERM_KEYS = ("term/contact", "term/joint_limit", "term/stand_air", "term/abrupt")
+"""Per-step flags of each termination cause (several may hold at once)."""
 
 
 def make_env(config: StandTurnConfig, *, randomize: bool = True) -> StandTurn:
