@@ -147,7 +147,7 @@ class NanGuard(Wrapper):
         ok = _all_finite((phys, s.obs, s.critic_obs, s.reward))
         zero = lambda x: jnp.where(ok, x, jnp.zeros_like(x))
         metrics = {k: zero(v) for k, v in s.metrics.items()}
-        metrics["nan_resets"] = jnp.where(ok, 0.0, 1.0)
+        metrics["nan_resets"] = (~ok).astype(jnp.float32)  # not weak-typed (no retrace)
         return s.replace(
             obs=zero(s.obs),
             critic_obs=zero(s.critic_obs),
