@@ -24,10 +24,9 @@ POLICIES = ("zero", "hold", "hold+noise", "random")
 
 def rollout(env, kind: str, steps: int, key):
     n, qadr = env.num_envs, env.unwrapped.ids.qadr
-    q0 = jnp.asarray(cd2.DEFAULT_ANGLES)
 
     def act(s, k):
-        hold = (s.data.qpos[:, qadr] - q0) / 0.25
+        hold = cd2.action_for_targets(s.data.qpos[:, qadr])
         noise = jax.random.normal(k, (n, 12))
         return {"zero": 0.0 * hold, "hold": hold, "hold+noise": hold + 0.3 * noise,
                 "random": noise}[kind]

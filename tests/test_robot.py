@@ -156,3 +156,9 @@ def test_scene_errors():
 
 def test_physx_friction():
     assert cd.physx_friction(2.0) == pytest.approx(1.1)
+
+
+def test_action_for_targets_inverts_joint_targets():
+    q = jnp.asarray(cd.SIT_ANGLES)
+    np.testing.assert_allclose(cd.joint_targets(cd.action_for_targets(q)), q, atol=1e-6)
+    np.testing.assert_allclose(cd.action_for_targets(jnp.asarray(cd.DEFAULT_ANGLES)), 0.0)

@@ -389,7 +389,7 @@ def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
     s = pure.reset(jax.random.PRNGKey(1))
     qadr = pure.ids.qadr
     for t in range(1, 5):
-        hold = (s.data.qpos[qadr] - jnp.asarray(cd2.DEFAULT_ANGLES)) / 0.25
+        hold = cd2.action_for_targets(s.data.qpos[qadr])
         s = pure_step(s, hold)
         causes = {k: float(v) for k, v in s.metrics.items() if k.startswith("term/")}
         assert set(causes) == {"term/contact", "term/joint_limit", "term/stand_air",

@@ -251,7 +251,7 @@ def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -
 
 def init_delay(q: jax.Array) -> dict[str, jax.Array]:
     """Delay state at reset: the buffer filled with (q − q0)/0.25 and stance lags."""
-    a = (q - jnp.asarray(cd2.DEFAULT_ANGLES)) / cd2.ACTION_SCALE
+    a = cd2.action_for_targets(q)
     return {"buf": jnp.tile(a[None], (DELAY_DEPTH, 1)), "lag": jnp.full((12,), LAG_STANCE,
                                                                           jnp.int32)}
 

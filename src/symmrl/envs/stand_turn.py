@@ -253,7 +253,7 @@ class StandTurn(Env):
         abrupt = early & jnp.any(jnp.abs(q - q_pre) > 0.3)
         causes = {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
                   "stand_air": stand_air, "abrupt": abrupt}
-        terminated = causes["contact"] | causes["joint_limit"] | stand_air | abrupt
+        terminated = jnp.any(jnp.stack(list(causes.values())))
 
         # rewards
         c = lg.upright_cos(quat, cfg.upright_vec)

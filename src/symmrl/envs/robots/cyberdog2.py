@@ -85,6 +85,11 @@ def joint_targets(action: jnp.ndarray) -> jnp.ndarray:
     return jnp.asarray(DEFAULT_ANGLES) + ACTION_SCALE * action
 
 
+def action_for_targets(q: jnp.ndarray) -> jnp.ndarray:
+    """The action whose PD targets are ``q``: ``(q − q0)/0.25``, the inverse of `joint_targets`."""
+    return (q - jnp.asarray(DEFAULT_ANGLES)) / ACTION_SCALE
+
+
 def pd_torque(
     target: jnp.ndarray,
     q: jnp.ndarray,
