@@ -5,13 +5,19 @@
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
+# STAGES (default "nets env train_throughput train"): which stages to run. Training runs
+# live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
+# STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
 out=${OUT:-.}
 budget=${BUDGET:-570}
 t0=$(date +%s)
 left() { echo $(( budget - ($(date +%s) - t0) )); }
+stages=" ${STAGES:-nets env train_throughput train} "
+want() { [[ "$stages" == *" $1 "* ]]; }
 stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
   local name=$1 cap=$2; shift 2
+  want "$name" || return 0
   local t=$(left); [ "$t" -gt "$cap" ] && t=$cap
   [ "$t" -le 10 ] && { echo "skip $name: no time left"; return; }
   echo "== $name (cap ${t}s) $(date -u +%H:%M:%S)"
@@ -21,9 +27,11 @@ stage nets 90 python3 benchmarks/nets.py --repeats 5
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
 stage train_throughput 170 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
 per=$(( ($(left) - 20) / 3 ))
-if [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
+if ! want train; then
+  :
+elif [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
-  TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
+  RUNS=${RUNS:-/tmp/runs_gpu} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
     2000000000 --updates-per-call 10
 else
   echo "skip training: ${per}s per variant left"
