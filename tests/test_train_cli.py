@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from symmrl import eval as ev
-from symmrl import train
+from symmrl import train, view
 
 TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
         "--actor-hidden", "8", "--critic-hidden", "8", "--no-progress", "--updates-per-call", "2"]
@@ -125,6 +125,9 @@ def test_stand_turn_cli_smoke(tmp_path):
                     "--settle-s", "0"]) == 0
     res = json.loads((run / "eval.json").read_text())
     assert set(res["summary"]) == {"left", "right", "rsi"}
+    rrd = tmp_path / "st.rrd"
+    assert view.main(["--run", str(run), "--steps", "3", "--out", str(rrd)]) == 0
+    assert rrd.stat().st_size > 0
 
 
 def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, capsys):

@@ -120,17 +120,40 @@ def load_policy_dir(run_dir: str) -> tuple[dict, dict]:
     return meta, tree
 
 
-def _rollout_fn(env, ac, obs_clip: float, steps: int):
+def make_policy(meta: dict, env) -> Any:
+    """``policy(tree, obs) -> (mean, log_std)`` of a saved policy (`load_policy_dir`) in
+    ``env``: observation normalisation with the saved statistics, then the actor."""
+    from symmrl.nets import make_actor_critic
     from symmrl.normalize import RunningStats, normalize
+
+    hidden = tuple(meta["actor_hidden"])
+    ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"])
+
+    def policy(tree, obs):
+        stats = RunningStats(**tree["obs_stats"])
+        return ac.actor_apply(tree["actor"], normalize(stats, obs, meta["obs_clip"]))
+
+    return policy
+
+
+def seed_slice(tree: Any, meta: dict, s: int) -> Any:
+    """Seed ``s`` of a (possibly multi-seed) saved policy tree."""
+    seeds = int(meta.get("seeds", 1))
+    if not 0 <= s < seeds:
+        raise ValueError(f"seed index {s} out of range: the policy has {seeds} seed(s)")
+    return jax.tree.map(lambda x: x[s], tree) if seeds > 1 else tree
+
+
+def _rollout_fn(env, meta: dict, steps: int):
     from symmrl.ppo.rollout import rollout
 
+    act = make_policy(meta, env)
+
     def go(tree, key):
-        stats = RunningStats(**tree["obs_stats"])
-        policy = lambda p, o: ac.actor_apply(p, normalize(stats, o, obs_clip))
         value = lambda p, c: jnp.zeros(c.shape[:-1])
         k_reset, k_roll = jax.random.split(key)
         s0 = env.reset(k_reset)
-        _, tr = rollout(env, policy, value, tree["actor"], s0, k_roll, steps, deterministic=True)
+        _, tr = rollout(env, act, value, tree, s0, k_roll, steps, deterministic=True)
         return tr
 
     return jax.jit(go)
@@ -139,7 +162,6 @@ def _rollout_fn(env, ac, obs_clip: float, steps: int):
 def evaluate(args: EvalCLI) -> dict[str, Any]:
     """Runs the evaluation; returns the JSON-able results."""
     from symmrl.envs import make
-    from symmrl.nets import make_actor_critic
 
     meta, tree = load_policy_dir(args.run)
     task, seeds = meta["task"], int(meta.get("seeds", 1))
@@ -151,14 +173,11 @@ def evaluate(args: EvalCLI) -> dict[str, Any]:
     for side, turn in sides.items():
         kw = {**overrides, "eval_turn": turn} if turn is not None else overrides
         env = make(task, num_envs=args.num_envs, **kw)
-        ac = make_actor_critic(meta["nets"], env.symmetry, tuple(meta["actor_hidden"]),
-                               tuple(meta["actor_hidden"]), meta["activation"])
         steps = args.episodes * env.episode_length
-        go = _rollout_fn(env, ac, meta["obs_clip"], steps)
+        go = _rollout_fn(env, meta, steps)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
         for s in range(seeds):
-            one = jax.tree.map(lambda x, s=s: x[s], tree) if seeds > 1 else tree
-            tr = jax.device_get(go(one, jax.random.PRNGKey(args.seed + s)))
+            tr = jax.device_get(go(seed_slice(tree, meta, s), jax.random.PRNGKey(args.seed + s)))
             done = np.maximum(tr.terminated, tr.truncated)
             if turn is None:
                 n = done.sum()

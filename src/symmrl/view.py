@@ -1,0 +1,235 @@
+"""``python -m symmrl.view``: record a rollout, and its mirror image, for the Rerun viewer.
+
+One env acts (a trained policy's mean with ``--run RUN_DIR``, else zero or random
+actions); beside it, a twin starts from ``env.mirror_state`` of the same state and gets
+the mirrored actions ρ_a(a). Both are drawn from the task's own MJCF geoms (boxes,
+spheres, capsules, cylinders; the twin shifted by ``--twin-offset`` metres in x), with
+the reward and the mirror error ``max |obs(twin) − ρ obs(env)|`` as time series. For
+an exactly symmetric env the twin moves as the mirror image and the error stays at
+float32 rounding (about 1e-6) until an episode ends (resets draw fresh keys, so from the
+first episode end on the two are no longer mirror images).
+
+  python -m symmrl.view --task stand_turn --steps 250 --out stand_turn.rrd
+  python -m symmrl.view --run runs/stand_turn-eqic-s0-... --out eqic.rrd
+  rerun stand_turn.rrd          # open the recording
+
+Noise and domain randomization are off unless ``--randomize``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from typing import Any, Literal
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import tyro
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewCLI:
+    """Record a rollout and its mirror-image twin as a Rerun recording (.rrd)."""
+
+    task: str = "stand_turn"
+    """Task (ignored with --run: the run's task is used)."""
+    run: str | None = None
+    """Run directory whose final policy acts (deterministic mean)."""
+    actions: Literal["zero", "random"] = "zero"
+    """Without --run: zero actions (hold the nominal pose) or 0.5·N(0, 1)."""
+    steps: int = 250
+    """Policy steps to record."""
+    seed: int = 0
+    """Reset / action seed."""
+    seed_index: int = 0
+    """Which seed of a multi-seed run acts."""
+    randomize: bool = False
+    """Keep observation noise, domain randomization and pushes on."""
+    twin: bool = True
+    """Also roll out the mirror-image twin."""
+    twin_offset: float = 1.0
+    """x offset (m) of the drawn twin, so the two do not overlap."""
+    out: str = "rollout.rrd"
+    """Output .rrd file."""
+
+    def __post_init__(self):
+        if self.steps < 1:
+            raise ValueError(f"steps must be >= 1, got {self.steps}")
+
+
+@dataclasses.dataclass
+class Recording:
+    """A recorded rollout: ``qpos [T, E, nq]`` (E = 1, or 2 with the twin), ``reward
+    [T, E]``, ``done [T, E]`` and ``mirror_error [T]`` (zeros without the twin)."""
+
+    qpos: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    mirror_error: np.ndarray
+    dt: float
+
+
+def record(args: ViewCLI) -> tuple[Any, Recording]:
+    """Runs the rollout (jitted scan); returns ``(pure env, Recording)``."""
+    from symmrl.envs import make
+
+    meta = tree = None
+    task, overrides = args.task, {}
+    if args.run is not None:
+        from symmrl.eval import load_policy_dir, seed_slice
+
+        meta, tree = load_policy_dir(args.run)
+        task, overrides = meta["task"], dict(meta.get("env") or {})
+        tree = seed_slice(tree, meta, args.seed_index)
+    n = 2 if args.twin else 1
+    env = make(task, num_envs=n, randomize=args.randomize, **overrides)
+    pure = env.unwrapped
+    if not hasattr(pure, "mj_model"):
+        raise ValueError(f"task {task!r} has no MuJoCo model to draw (view needs an MJX task)")
+    sym = env.symmetry
+    if meta is not None:
+        from symmrl.eval import make_policy
+
+        act = make_policy(meta, env)
+        choose = lambda s, k: act(tree, s.obs[:1])[0]
+    elif args.actions == "zero":
+        choose = lambda s, k: jnp.zeros((1, env.action_size))
+    else:
+        choose = lambda s, k: 0.5 * jax.random.normal(k, (1, env.action_size))
+
+    def both(a):  # the env's action and, for the twin, its mirror image
+        return jnp.concatenate([a, sym.action(a)]) if args.twin else a
+
+    def go(key):
+        k_reset, k_act = jax.random.split(key)
+        s = env.reset(k_reset)
+        if args.twin:
+            m = env.mirror_state(s)
+            s = jax.tree.map(lambda x, y: x.at[1].set(y[0]), s, m)
+
+        def step(s, k):
+            s = env.step(s, both(choose(s, k)))
+            err = (jnp.max(jnp.abs(s.obs[1] - sym.obs(s.obs[0]))) if args.twin
+                   else jnp.zeros(()))
+            done = jnp.maximum(s.terminated, s.truncated)
+            return s, (s.data.qpos, s.reward, done, err)
+
+        _, out = jax.lax.scan(step, s, jax.random.split(k_act, args.steps))
+        return out
+
+    qpos, reward, done, err = jax.device_get(jax.jit(go)(jax.random.PRNGKey(args.seed)))
+    rec = Recording(np.asarray(qpos), np.asarray(reward), np.asarray(done),
+                    np.asarray(err), float(getattr(pure, "dt", 0.02)))
+    return pure, rec
+
+
+_SHAPES = {
+    mujoco.mjtGeom.mjGEOM_BOX: "boxes",
+    mujoco.mjtGeom.mjGEOM_SPHERE: "spheres",
+    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsules",
+    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinders",
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoids",
+}
+
+
+def geom_poses(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions ``[G, 3]`` and rotation matrices ``[G, 3, 3]`` of every geom at
+    ``qpos`` (MuJoCo forward kinematics on the CPU)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    return data.geom_xpos.copy(), data.geom_xmat.reshape(-1, 3, 3).copy()
+
+
+def _quat_xyzw(mats: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(mats), 4))
+    for i, m in enumerate(mats):
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, m.reshape(-1))
+        out[i] = [q[1], q[2], q[3], q[0]]  # MuJoCo wxyz -> Rerun xyzw
+    return out
+
+
+def _geom_archetypes(model: mujoco.MjModel, pos: np.ndarray, mats: np.ndarray):
+    """``{name: rerun archetype}`` of the model's drawable geoms at the given poses."""
+    import rerun as rr
+
+    out = {}
+    for gtype, name in _SHAPES.items():
+        ids = np.flatnonzero((model.geom_type == gtype) & (model.geom_rgba[:, 3] > 0))
+        if not len(ids):
+            continue
+        size, p, r = model.geom_size[ids], pos[ids], mats[ids]
+        quats = [rr.Quaternion(xyzw=q) for q in _quat_xyzw(r)]
+        colors = (np.clip(model.geom_rgba[ids], 0, 1) * 255).astype(np.uint8)
+        if name == "boxes":
+            arch = rr.Boxes3D(half_sizes=size, centers=p, quaternions=quats, colors=colors,
+                              fill_mode="solid")
+        elif name in ("spheres", "ellipsoids"):
+            half = np.repeat(size[:, :1], 3, 1) if name == "spheres" else size
+            arch = rr.Ellipsoids3D(half_sizes=half, centers=p, quaternions=quats, colors=colors,
+                                   fill_mode="solid")
+        elif name == "capsules":  # Rerun: from the translation along +z; MuJoCo: centred
+            start = p - r[:, :, 2] * size[:, 1:2]
+            arch = rr.Capsules3D(lengths=2 * size[:, 1], radii=size[:, 0], translations=start,
+                                 quaternions=quats, colors=colors)
+        else:
+            arch = rr.Cylinders3D(lengths=2 * size[:, 1], radii=size[:, 0], centers=p,
+                                  quaternions=quats, colors=colors, fill_mode="solid")
+        out[name] = arch
+    return out
+
+
+def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: float = 1.0,
+              progress: bool = True) -> None:
+    """Writes the recording to ``path``: ``world/env/<shape>``, ``world/twin/<shape>``,
+    ``reward/<env|twin>`` and ``mirror_error`` on the ``step`` and ``time`` timelines."""
+    import rerun as rr
+    from tqdm import tqdm
+
+    stream = rr.RecordingStream("symmrl_view")
+    stream.save(path)
+    T, E = rec.reward.shape
+    names = ["env", "twin"][:E]
+    stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for t in tqdm(range(T), desc="rerun", disable=not progress):
+        stream.set_time("step", sequence=t)
+        stream.set_time("time", duration=t * rec.dt)
+        for e, who in enumerate(names):
+            pos, mats = geom_poses(model, rec.qpos[t, e])
+            if who == "twin":
+                pos = pos + np.array([twin_offset, 0.0, 0.0])
+            for shape, arch in _geom_archetypes(model, pos, mats).items():
+                stream.log(f"world/{who}/{shape}", arch)
+            stream.log(f"reward/{who}", rr.Scalars(float(rec.reward[t, e])))
+            stream.log(f"done/{who}", rr.Scalars(float(rec.done[t, e])))
+        if E == 2:
+            stream.log("mirror_error", rr.Scalars(float(rec.mirror_error[t])))
+    stream.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = tyro.cli(ViewCLI, args=argv)
+        pure, rec = record(args)
+    except SystemExit as e:
+        return int(e.code or 0)
+    except (ValueError, KeyError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    write_rrd(pure.mj_model, rec, args.out, args.twin_offset)
+    first_done = np.flatnonzero(rec.done[:, 0] > 0)
+    # the step that ends an episode already shows the reset (not mirrored): exclude it
+    upto = max(int(first_done[0]), 1) if len(first_done) else len(rec.done)
+    if args.twin:
+        print(f"mirror error (max |obs(twin) - rho obs(env)|) over the first episode "
+              f"({upto} steps): {float(np.max(rec.mirror_error[:upto])):.2e}")
+    print(f"mean reward {float(rec.reward[:, 0].mean()):.4f}; wrote {args.out} "
+          f"(open with: rerun {args.out})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
