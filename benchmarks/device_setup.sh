@@ -4,13 +4,17 @@
 #   source benchmarks/device_setup.sh
 set -u
 mkdir -p /tmp/site
-missing=()
-for w in .whl/*.whl; do
-  name=$(basename "$w" | cut -d- -f1)
-  if ! python3 -c "import importlib.metadata as m, sys; m.version(sys.argv[1])" "$name" 2>/dev/null; then
-    missing+=("$w")
-  fi
-done
+# wheels whose distribution is not importable yet (machine packages or /tmp/site from an
+# earlier call on this still-warm machine): one Python call for all of them
+mapfile -t missing < <(PYTHONPATH=/tmp/site python3 - .whl/*.whl <<'PY'
+import importlib.metadata as m, os, sys
+for w in sys.argv[1:]:
+    try:
+        m.version(os.path.basename(w).split("-")[0])
+    except m.PackageNotFoundError:
+        print(w)
+PY
+)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "installing: ${missing[*]}"
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site "${missing[@]}"

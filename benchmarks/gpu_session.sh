@@ -23,9 +23,12 @@ stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
   echo "== $name (cap ${t}s) $(date -u +%H:%M:%S)"
   timeout "$t" "$@" 2>&1 | tee "$out/$name.txt"
 }
-stage nets 90 python3 benchmarks/nets.py --repeats 5
+# matmul precision: nets always true float32 (its equivariance check); the rest use the
+# caller's JAX_DEFAULT_MATMUL_PRECISION (unset: JAX's default, TF32 on H100).
+stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.py --repeats 5
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
-stage train_throughput 170 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
+# ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s
+stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
 per=$(( ($(left) - 20) / 3 ))
 if ! want train; then
   :

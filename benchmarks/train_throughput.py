@@ -71,7 +71,8 @@ def main():
     cfg = PPOConfig(num_envs=args.num_envs)
     env = make(args.task, num_envs=args.num_envs)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}; task {args.task}, "
-          f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call", flush=True)
+          f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call, matmul precision "
+          f"{jax.config.jax_default_matmul_precision or 'default'}", flush=True)
     raw = bench_env(env, cfg.num_steps * args.updates)
     print(f"raw env: {raw:,.0f} steps/s", flush=True)
     rows = []

@@ -3,11 +3,14 @@
 import csv
 import dataclasses
 import os
+import subprocess
+import sys
+import textwrap
 
 import jax
 import numpy as np
 
-from symmrl.ppo.checkpoint import Checkpointer
+from symmrl.ppo.checkpoint import Checkpointer, restore_portable
 from symmrl.ppo.config import PPOConfig, TrainConfig
 from symmrl.train import build, run
 
@@ -65,3 +68,27 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     assert _rows(full) == _rows(part)
     assert len(_rows(part)) == 4
     assert os.path.exists(os.path.join(part, "policy", "policy.yaml"))
+
+
+def test_policy_saved_on_other_devices_restores_here(tmp_path):
+    """A tree saved from arrays sharded over 2 devices (as a GPU run saves them) restores
+    on this 1-device process; orbax's plain restore() refuses it (topology mismatch)."""
+    path = str(tmp_path / "p")
+    saver = textwrap.dedent(f"""
+        import os
+        os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+        import jax, jax.numpy as jnp, numpy as np, orbax.checkpoint as ocp
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+        mesh = Mesh(np.array(jax.devices()), ("env",))
+        tree = {{"x": jax.device_put(jnp.arange(8.0), NamedSharding(mesh, P("env"))),
+                 "y": {{"z": jax.device_put(jnp.ones(3), NamedSharding(mesh, P()))}}}}
+        c = ocp.StandardCheckpointer()
+        c.save({path!r}, tree)
+        c.wait_until_finished()
+    """)
+    subprocess.run([sys.executable, "-c", saver], check=True, timeout=120,
+                   env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
+    out = restore_portable(path)
+    np.testing.assert_array_equal(out["x"], np.arange(8.0))
+    np.testing.assert_array_equal(out["y"]["z"], np.ones(3))
+    assert out["x"].devices() == {jax.devices()[0]}

@@ -28,6 +28,14 @@ def test_curve_mean_over_seeds_and_plot(tmp_path, capsys):
     out = tmp_path / "c.png"
     assert main([a, _run(tmp_path, "b", "ppo"), "--out", str(out)]) == 0
     assert os.path.getsize(out) > 1000
+    two = tmp_path / "two.png"  # one panel per metric
+    assert main([a, "--metric", "episode/return", "episode/return", "--out", str(two)]) == 0
+    assert _png_size(two)[0] == 2 * _png_size(out)[0]  # two panels side by side
+
+
+def _png_size(path):
+    head = open(path, "rb").read(24)
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
 def test_unknown_metric_is_an_error(tmp_path, capsys):

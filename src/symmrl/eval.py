@@ -30,9 +30,10 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import orbax.checkpoint as ocp
 import tyro
 import yaml
+
+from symmrl.ppo.checkpoint import restore_portable
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +117,7 @@ def load_policy_dir(run_dir: str) -> tuple[dict, dict]:
         raise ValueError(f"no trained policy in {run_dir} (policy/policy.yaml missing)")
     with open(os.path.join(pdir, "policy.yaml")) as f:
         meta = yaml.safe_load(f)
-    tree = ocp.StandardCheckpointer().restore(os.path.join(pdir, "params"))
+    tree = restore_portable(os.path.join(pdir, "params"))
     return meta, tree
 
 

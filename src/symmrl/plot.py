@@ -5,6 +5,7 @@ metric against environment steps, one line per run (mean over seeds, shaded minâ
 labelled by the run's variant from its ``config.yaml``.
 
   python -m symmrl.plot runs/stand_turn-* --metric episode/return --out docs/curves.png
+  python -m symmrl.plot runs/stand_turn-* --metric episode/return episode/length --out c.png
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def label(run_dir: str) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="Plot learning curves of runs.")
     p.add_argument("runs", nargs="+", help="run directories")
-    p.add_argument("--metric", default="episode/return", help="metrics.csv column")
+    p.add_argument("--metric", nargs="+", default=["episode/return"],
+                   help="metrics.csv column(s); several give one panel each")
     p.add_argument("--out", default="curves.png", help="output image (PNG/PDF/SVG)")
     p.add_argument("--title", default="")
     args = p.parse_args(argv)
@@ -67,20 +69,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    for run in args.runs:
-        try:
-            steps, mean, lo, hi = read_curve(run, args.metric)
-        except (OSError, KeyError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        (line,) = ax.plot(steps, mean, label=label(run))
-        ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel(args.metric)
-    ax.set_title(args.title)
-    ax.grid(alpha=0.3)
-    ax.legend()
+    n = len(args.metric)
+    cols = min(n, 2)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
+                             squeeze=False)
+    for ax, metric in zip(axes.flat, args.metric, strict=False):
+        for run in args.runs:
+            try:
+                steps, mean, lo, hi = read_curve(run, metric)
+            except (OSError, KeyError) as e:
+                print(f"error: {e}", file=sys.stderr)
+                return 2
+            (line,) = ax.plot(steps, mean, label=label(run))
+            ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(args.title)
     fig.tight_layout()
     fig.savefig(args.out)
     print(f"wrote {args.out}")

@@ -94,6 +94,7 @@ def save_policy(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) 
             tree["dense_actor"] = jax.tree.map(lambda *xs: jnp.stack(xs), *per_seed)
         else:
             tree["dense_actor"] = export(state.params)
+    tree = jax.device_get(tree)  # host arrays: the files name no device topology
     ckpt = ocp.StandardCheckpointer()
     ckpt.save(os.path.join(directory, "params"), tree, force=True)
     ckpt.wait_until_finished()
@@ -106,3 +107,18 @@ def load_policy(directory: str, target: Any) -> Any:
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
     ckpt = ocp.StandardCheckpointer()
     return ckpt.restore(os.path.join(os.path.abspath(directory), "params"), abstract)
+
+
+def restore_portable(path: str) -> Any:
+    """Restores a `StandardCheckpointer` tree onto this host's default device, whatever
+    devices it was saved from (a policy trained on a GPU, evaluated on a CPU): the
+    target is built from the saved shapes and dtypes, so saved shardings are ignored."""
+    ckpt = ocp.StandardCheckpointer()
+    meta = ckpt.metadata(path)
+    tree = getattr(meta, "item_metadata", meta)
+    tree = getattr(tree, "tree", tree)
+    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    is_array = lambda x: hasattr(x, "shape") and hasattr(x, "dtype")
+    abstract = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device),
+                            tree, is_leaf=is_array)
+    return ckpt.restore(path, abstract)
