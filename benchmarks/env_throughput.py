@@ -19,6 +19,7 @@ import time
 
 import jax
 import numpy as np
+import yaml
 from mujoco import mjx
 
 import symmrl.envs as E
@@ -31,8 +32,8 @@ def _compile(fn, *args):
     return compiled, time.perf_counter() - t0
 
 
-def bench(n: int, steps: int, reps: int) -> dict:
-    env = E.make("stand_turn", num_envs=n)
+def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
+    env = E.make("stand_turn", num_envs=n, **(overrides or {}))
     model = env.unwrapped._nominal_model
 
     def env_run(state, key):
@@ -78,15 +79,25 @@ def main(argv=None):
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
     p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
+    p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="stand_turn config override (env and bare model), e.g. "
+                        "solver_contacts=support; repeatable")
     args = p.parse_args(argv)
+    overrides = {}
+    for kv in args.override:
+        key, sep, value = kv.partition("=")
+        if not sep:
+            p.error(f"--override wants KEY=VALUE, got {kv!r}")
+        overrides[key] = yaml.safe_load(value)
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
-          f"{args.steps} policy steps per call, median of {args.reps}")
+          f"{args.steps} policy steps per call, median of {args.reps}"
+          + (f"; overrides {overrides}" if overrides else ""))
     head = (f"{'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | {'env/bare':>8} | "
             f"{'env compile s':>13} | {'bare compile s':>14}")
     print(head)
     print("-" * len(head))
     for n in args.num_envs:
-        r = bench(n, args.steps, args.reps)
+        r = bench(n, args.steps, args.reps, overrides)
         print(f"{r['envs']:>7} | {r['env_sps']:>12,.0f} | {r['bare_sps']:>12,.0f} | "
               f"{r['ratio']:>8.3f} | {r['env_compile']:>13.1f} | {r['bare_compile']:>14.1f}",
               flush=True)

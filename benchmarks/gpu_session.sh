@@ -5,7 +5,7 @@
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
-# STAGES (default "nets env train_throughput train"): which stages to run. Training runs
+# STAGES (default "nets env env_support train_throughput train"): which stages to run. Training runs
 # live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
 # STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
@@ -13,7 +13,7 @@ out=${OUT:-.}
 budget=${BUDGET:-570}
 t0=$(date +%s)
 left() { echo $(( budget - ($(date +%s) - t0) )); }
-stages=" ${STAGES:-nets env train_throughput train} "
+stages=" ${STAGES:-nets env env_support train_throughput train} "
 want() { [[ "$stages" == *" $1 "* ]]; }
 stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
   local name=$1 cap=$2; shift 2
@@ -27,6 +27,8 @@ stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
 # caller's JAX_DEFAULT_MATMUL_PRECISION (unset: JAX's default, TF32 on H100).
 stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.py --repeats 5
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
+stage env_support 90 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --override solver_contacts=support
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s
 stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
 per=$(( ($(left) - 20) / 3 ))

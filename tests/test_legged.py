@@ -138,3 +138,38 @@ def test_apply_dr_writes_the_randomized_fields():
     np.testing.assert_allclose(np.asarray(motor["kp_f"])[[0, -1]], [0.8, 0.8 + 0.4 * 11 / 23], rtol=1e-6)
     np.testing.assert_allclose(lg.push(jnp.array([1.0, 0.0]), jnp.zeros(18), 0.2)[:3],
                                [0.2, -0.2, 0.0])
+
+
+def test_floor_distance_matches_mujoco_plane_collision():
+    """floor_distance (sphere, capsule, box) = the min dist of C MuJoCo's plane contacts
+    of each geom, at random low poses; geoms MuJoCo reports no contact for are above the
+    floor. Every geom is seen penetrating in some pose."""
+    import mujoco
+
+    mj = cd2.load_model("flat")
+    robot = np.flatnonzero((mj.geom_conaffinity > 0) & (mj.geom_bodyid > 0))
+    assert len(robot) == 15  # trunk box, head capsule, head_top sphere; per leg thigh, knee, foot
+    d = mujoco.MjData(mj)
+    rng = np.random.default_rng(0)
+    floor = mj.geom("floor").id
+    seen = set()
+    for _ in range(300):
+        d.qpos[:] = mj.qpos0
+        d.qpos[2] = rng.uniform(0.0, 0.25)
+        quat = rng.normal(size=4)
+        d.qpos[3:7] = quat / np.linalg.norm(quat)
+        d.qpos[7:] = rng.uniform(-1.5, 1.5, 12)
+        mujoco.mj_forward(mj, d)
+        ref = {}
+        for c in d.contact[: d.ncon]:
+            g = int(c.geom2 if c.geom1 == floor else c.geom1)
+            ref[g] = min(ref.get(g, np.inf), c.dist)
+        got = np.asarray(lg.floor_distance(mj, robot, jnp.asarray(d.geom_xpos),
+                                           jnp.asarray(d.geom_xmat.reshape(-1, 3, 3))))
+        for g, dist in zip(robot, got, strict=True):
+            if int(g) in ref:
+                np.testing.assert_allclose(dist, ref[int(g)], atol=1e-6)
+                seen.add(int(g))
+            else:
+                assert dist > -1e-6
+    assert seen == set(int(g) for g in robot)

@@ -174,6 +174,39 @@ def test_mirrored_rollouts_stay_mirrored_short(pure, pure_step):
     _check_mirror(*_mirror_errors(pure, pure_step, jax.random.PRNGKey(7), 3, 5), tol=1e-5)
 
 
+@pytest.fixture(scope="module")
+def support():
+    env = E.make("stand_turn", randomize=False, solver_contacts="support")
+    return env, jax.jit(env.step)
+
+
+def test_support_contacts_mirrored_rollouts(support):
+    """solver_contacts='support' (6 solver contacts, the rest geometric) is as symmetric."""
+    env, step = support
+    assert mjx.make_data(env.mjx_model)._impl.contact.dist.shape == (6,)
+    _check_mirror(*_mirror_errors(env, step, jax.random.PRNGKey(7), 3, 5), tol=1e-5)
+
+
+def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
+    """Upside down at rest, head_top 1 mm in the floor (t = 40): the geometric contact
+    gives the same contact flags (critic extras) and termination as the solver's force
+    (which holds the robot up; in 'support' mode it sinks, 2.5 mm in this step)."""
+    env, step = support
+    flags = []
+    for e, st in ((pure, pure_step), (env, step)):
+        s = e.reset(jax.random.PRNGKey(0))
+        # head_top sphere (r 0.02) at z = +0.18 on the trunk: upside down its bottom is at
+        # base z - 0.20
+        qpos = s.data.qpos.at[2].set(0.199).at[3:7].set(jnp.array([0.0, 1.0, 0.0, 0.0]))
+        data = s.data.replace(qpos=qpos, qvel=jnp.zeros_like(s.data.qvel))
+        s = s.replace(data=data, info={**s.info, "t": jnp.asarray(40)})
+        out = st(s, jnp.zeros(12))
+        flags.append(np.asarray(out.info["contacts"]))
+        assert float(out.terminated) == 1.0 and float(out.metrics["term/contact"]) == 1.0
+    assert flags[0][0] == 1.0 and flags[0][1:].sum() == 0  # "base" is the first body
+    np.testing.assert_array_equal(flags[0], flags[1])
+
+
 @pytest.mark.slow
 def test_mirrored_rollouts_stay_mirrored(pure, pure_step):
     _check_mirror(*_mirror_errors(pure, pure_step, jax.random.PRNGKey(7), 10, 20), tol=1e-4)

@@ -140,6 +140,30 @@ def contact_forces(m: mjx.Model, d: mjx.Data, ids: RobotIds) -> jax.Array:
     return on.T @ world
 
 
+def floor_distance(m: mujoco.MjModel, geoms: np.ndarray, xpos: jax.Array,
+                   xmat: jax.Array, floor_z: float = 0.0) -> jax.Array:
+    """``[len(geoms)]`` signed distance of each geom (sphere, capsule or box) to the
+    horizontal floor plane ``z = floor_z``, from the geom poses ``xpos [G, 3]``, ``xmat
+    [G, 3, 3]`` (``d.geom_xpos``, ``d.geom_xmat`` of a step). Negative = penetrating, the
+    ``dist`` MuJoCo's own plane collision gives the deepest point of the geom."""
+    geoms = np.asarray(geoms, int)
+    types = m.geom_type[geoms].astype(int)
+    kind = mujoco.mjtGeom
+    sph, cap, box_ = int(kind.mjGEOM_SPHERE), int(kind.mjGEOM_CAPSULE), int(kind.mjGEOM_BOX)
+    bad = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+           for g, t in zip(geoms, types, strict=True) if t not in (sph, cap, box_)]
+    if bad:
+        raise ValueError(f"floor_distance handles sphere, capsule and box geoms; not {bad}")
+    size = jnp.asarray(m.geom_size[geoms])
+    z = xpos[geoms, 2] - floor_z
+    rz = xmat[geoms, 2, :]  # world z of each local axis
+    sphere = z - size[:, 0]
+    capsule = z - jnp.abs(rz[:, 2]) * size[:, 1] - size[:, 0]
+    box = z - jnp.sum(jnp.abs(rz) * size, axis=-1)
+    return jnp.where(jnp.asarray(types == sph), sphere,
+                     jnp.where(jnp.asarray(types == cap), capsule, box))
+
+
 # --------------------------------------------------------------------------- DR
 
 

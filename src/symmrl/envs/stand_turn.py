@@ -45,6 +45,14 @@ REWARD_SCALES = {
 }
 
 
+SOLVER_CONTACTS = ("all", "support")
+SUPPORT_BODIES = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
+"""Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``."""
+GEOMETRIC_FORCE = 10.0
+"""The contact-force norm (N) a geometrically detected contact stands for: above the
+0.1 N penalty and 1 N termination thresholds."""
+
+
 @dataclasses.dataclass(frozen=True)
 class StandTurnConfig:
     """stand_turn settings; defaults are the SymmLoco reference values (spec §2, §3.2)."""
@@ -67,6 +75,29 @@ class StandTurnConfig:
     upright_vec: tuple[float, float, float] = _f((0.2, 0.0, 1.0), "target body x-axis")
     base_z: float = _f(cd2.SIT_BASE_HEIGHT, "initial base height, m")
     dr: lg.DRConfig = _f(lg.DRConfig(), "domain-randomization ranges")
+    solver_contacts: str = _f(
+        "all", "'all': every robot-floor contact is solved (reference). 'support': only "
+        "the feet and rear knees are; trunk, head, thigh and front-knee contacts are found "
+        "geometrically (lg.floor_distance < 0) for terminations, penalties and the critic's "
+        "flags, and those geoms pass through the floor (23 -> 6 solver contacts)")
+
+    def __post_init__(self):
+        if self.solver_contacts not in SOLVER_CONTACTS:
+            raise ValueError(f"solver_contacts must be one of {SOLVER_CONTACTS}, got "
+                             f"{self.solver_contacts!r}")
+
+
+def _geometric_contacts(mj, ids: lg.RobotIds) -> tuple[np.ndarray, np.ndarray]:
+    """Robot collision geoms outside `SUPPORT_BODIES` and their `lg.TRACKED_NAMES` rows."""
+    floor = mj.geom(int(ids.floor))
+    if floor.pos[2] != 0 or not np.allclose(floor.quat, [1, 0, 0, 0]):
+        raise ValueError("solver_contacts='support' needs a horizontal floor plane at z = 0")
+    support = {mj.body(n).id for n in SUPPORT_BODIES}
+    geoms = [g for g in range(mj.ngeom)
+             if mj.geom_conaffinity[g] > 0 and mj.geom_bodyid[g] > 0
+             and mj.geom_bodyid[g] not in support]
+    rows = [int(np.flatnonzero(ids.tracked == mj.geom_bodyid[g])[0]) for g in geoms]
+    return np.array(geoms), np.array(rows)
 
 
 class StandTurn(Env):
@@ -81,6 +112,10 @@ class StandTurn(Env):
         # MJX decides statically which dofs get frictionloss rows: make them all nonzero.
         mj.dof_frictionloss[self.ids.dadr] = nominal["frictionloss"]
         mj.dof_damping[self.ids.dadr] = nominal["damping"]
+        self._geo_geoms = self._geo_rows = None
+        if config.solver_contacts == "support":
+            self._geo_geoms, self._geo_rows = _geometric_contacts(mj, self.ids)
+            mj.geom_conaffinity[self._geo_geoms] = 0
         self.mj_model = mj
         self.mjx_model = mjx.put_model(mj)
         self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
@@ -236,6 +271,11 @@ class StandTurn(Env):
         # contacts (last substep) and feet (positions at the start of the last substep)
         force = lg.contact_forces(model, data, ids)
         fnorm = jnp.linalg.norm(force, axis=-1)
+        if self._geo_geoms is not None:
+            dist = lg.floor_distance(self.mj_model, self._geo_geoms, data.geom_xpos,
+                                     data.geom_xmat)
+            hit = jnp.where(dist < 0, GEOMETRIC_FORCE, 0.0).astype(fnorm.dtype)
+            fnorm = fnorm.at[self._geo_rows].max(hit)
         contacts = (fnorm[self._contact_idx] > 0.1).astype(fnorm.dtype)
         feet = data.xpos[ids.feet]
         cvel = data.cvel[ids.feet]
