@@ -4,6 +4,10 @@ Python-side only; the jitted update returns scalar metrics ``[k]`` (or ``[S, k]`
 several seeds) per host call and `RunLogger.log_updates` writes one CSV row per update
 and seed (``metrics.csv``), TensorBoard scalars (``tb/``; tag prefix ``seed<i>/`` when
 several seeds), and advances the bar (steps, SPS, ETA, latest mean episode return).
+
+``sps`` is the rate of the latest host call: its env steps over the wall time since the
+previous call returned (the first call's includes compilation). ``wall_time`` is the
+time since the logger started, so overall rates come from the CSV.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,8 +30,10 @@ class RunLogger:
     """Writes metrics of a run directory; ``start_update`` > 0 when resuming."""
 
     def __init__(self, run_dir: str, total_updates: int, steps_per_update: int, seeds: int,
-                 start_update: int = 0, progress: bool = True, print_every: int = 1):
+                 start_update: int = 0, progress: bool = True, print_every: int = 1,
+                 clock: Callable[[], float] = time.monotonic):
         self.run_dir, self.seeds = run_dir, seeds
+        self._clock = clock
         self.total, self.steps_per_update = total_updates, steps_per_update
         self.print_every = print_every
         self.csv_path = os.path.join(run_dir, "metrics.csv")
@@ -37,7 +44,8 @@ class RunLogger:
         from tensorboardX import SummaryWriter
         self.tb = SummaryWriter(os.path.join(run_dir, "tb"))
         self.last_return = [math.nan] * seeds
-        self.t0, self.start = time.time(), start_update
+        self.t0, self.start = clock(), start_update
+        self._t_last = self.t0
         self.calls = 0
         self.bar = None
         if progress:
@@ -67,9 +75,9 @@ class RunLogger:
         if self.seeds == 1:
             m = {k: v[None] for k, v in m.items()}
         k = next(iter(m.values())).shape[1]
-        now = time.time()
-        done = first_update + k - self.start
-        sps = done * self.steps_per_update / max(now - self.t0, 1e-9)
+        now = self._clock()
+        sps = k * self.steps_per_update / max(now - self._t_last, 1e-9)
+        self._t_last = now
         if self._writer is None:
             self._open_csv(["update", "env_steps", "seed", "wall_time", "sps", *sorted(m)])
         for j in range(k):
