@@ -33,6 +33,7 @@ import numpy as np
 import tyro
 import yaml
 
+from symmrl import compile_cache
 from symmrl.ppo.checkpoint import restore_portable
 
 
@@ -54,6 +55,8 @@ class EvalCLI:
     """Evaluation seed."""
     out: str = "eval.json"
     """File name in the run directory."""
+    compile_cache: str = compile_cache.DEFAULT
+    """JAX persistent compilation cache directory ('' = off)."""
 
     def __post_init__(self):
         for name in ("num_envs", "episodes"):
@@ -220,6 +223,7 @@ def format_table(results: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(EvalCLI, args=argv)
+        compile_cache.enable(args.compile_cache)
         results = evaluate(args)
     except SystemExit as e:
         return int(e.code or 0)

@@ -40,7 +40,8 @@ from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
-             "updates_per_call", "out", "name", "devices", "distributed", "time_limit")
+             "updates_per_call", "out", "name", "devices", "distributed", "time_limit",
+             "compile_cache")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -235,7 +236,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
     try:
         cfg, resume = parse_args(argv)
+        from symmrl import compile_cache
         from symmrl.ppo import parallel
+
+        compile_cache.enable(cfg.compile_cache)
 
         if cfg.distributed:
             parallel.initialize_distributed()

@@ -28,6 +28,8 @@ import mujoco
 import numpy as np
 import tyro
 
+from symmrl import compile_cache
+
 
 @dataclasses.dataclass(frozen=True)
 class ViewCLI:
@@ -53,6 +55,8 @@ class ViewCLI:
     """x offset (m) of the drawn twin, so the two do not overlap."""
     out: str = "rollout.rrd"
     """Output .rrd file."""
+    compile_cache: str = compile_cache.DEFAULT
+    """JAX persistent compilation cache directory ('' = off)."""
 
     def __post_init__(self):
         if self.steps < 1:
@@ -213,6 +217,7 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(ViewCLI, args=argv)
+        compile_cache.enable(args.compile_cache)
         pure, rec = record(args)
     except SystemExit as e:
         return int(e.code or 0)

@@ -18,6 +18,8 @@ from typing import Annotated, Any, Literal, NamedTuple
 
 import tyro
 
+from symmrl import compile_cache as _compile_cache
+
 Variant = Literal["ppo", "aug", "eqic"]
 LRSchedule = Literal["fixed", "adaptive"]
 Activation = Literal["elu", "relu", "tanh", "silu"]
@@ -166,6 +168,8 @@ class TrainConfig:
     """Run directory name under --out (default: <task>-<variant>-s<seed>-<time>)."""
     progress: bool = True
     """Show a progress bar."""
+    compile_cache: str = _compile_cache.DEFAULT
+    """JAX persistent compilation cache directory ('' = off): a rerun or --resume of the same program loads its compiled XLA code instead of compiling again."""
     ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     env: Annotated[tuple[tuple[str, Any], ...], tyro.conf.Suppress] = ()
