@@ -128,6 +128,10 @@ def test_stand_turn_cli_smoke(tmp_path):
     rrd = tmp_path / "st.rrd"
     assert view.main(["--run", str(run), "--steps", "3", "--out", str(rrd)]) == 0
     assert rrd.stat().st_size > 0
+    # closed loop: the twin acts with the (equivariant) policy on its own observation
+    _, rec = view.record(view.ViewCLI(run=str(run), steps=5, twin_policy=True))
+    n = int(np.argmax(rec.done[:, 0] > 0)) if rec.done[:, 0].any() else len(rec.done)
+    assert n >= 2 and float(np.max(rec.mirror_error[:n])) < 1e-4
 
 
 def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, capsys):

@@ -54,6 +54,8 @@ def test_view_rejects_a_task_without_a_model(capsys):
     assert "no MuJoCo model" in capsys.readouterr().err
 
 
-def test_view_rejects_bad_steps():
+def test_view_rejects_bad_settings():
     with pytest.raises(ValueError, match="steps must be >= 1"):
         view.ViewCLI(steps=0)
+    with pytest.raises(ValueError, match="--twin-policy needs --run"):
+        view.ViewCLI(twin_policy=True)

@@ -2,7 +2,8 @@
 
 One env acts (a trained policy's mean with ``--run RUN_DIR``, else zero or random
 actions); beside it, a twin starts from ``env.mirror_state`` of the same state and gets
-the mirrored actions ρ_a(a). Both are drawn from the task's own MJCF geoms (boxes,
+the mirrored actions ρ_a(a) (or, with ``--twin-policy``, the policy's own action on its
+observation: then the error also tests the policy's equivariance). Both are drawn from the task's own MJCF geoms (boxes,
 spheres, capsules, cylinders; the twin shifted by ``--twin-offset`` metres in x), with
 the reward and the mirror error ``max |obs(twin) − ρ obs(env)|`` as time series. For
 an exactly symmetric env the twin moves as the mirror image and the error stays at
@@ -53,6 +54,10 @@ class ViewCLI:
     """Also roll out the mirror-image twin."""
     twin_offset: float = 1.0
     """x offset (m) of the drawn twin, so the two do not overlap."""
+    twin_policy: bool = False
+    """With --run: the twin acts with the policy on its own observation instead of
+    getting ρ_a(a). The mirror error then also measures the policy's equivariance in
+    closed loop: it stays at rounding for eqic and grows for ppo/aug."""
     out: str = "rollout.rrd"
     """Output .rrd file."""
     compile_cache: str = compile_cache.DEFAULT
@@ -61,6 +66,8 @@ class ViewCLI:
     def __post_init__(self):
         if self.steps < 1:
             raise ValueError(f"steps must be >= 1, got {self.steps}")
+        if self.twin_policy and (self.run is None or not self.twin):
+            raise ValueError("--twin-policy needs --run (a policy) and the twin")
 
 
 @dataclasses.dataclass
@@ -97,13 +104,18 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
         from symmrl.eval import make_policy
 
         act = make_policy(meta, env)
-        choose = lambda s, k: act(tree, s.obs[:1])[0]
+        if args.twin_policy:
+            choose = lambda s, k: act(tree, s.obs)[0]
+        else:
+            choose = lambda s, k: act(tree, s.obs[:1])[0]
     elif args.actions == "zero":
         choose = lambda s, k: jnp.zeros((1, env.action_size))
     else:
         choose = lambda s, k: 0.5 * jax.random.normal(k, (1, env.action_size))
 
     def both(a):  # the env's action and, for the twin, its mirror image
+        if args.twin_policy:  # [2, A]: each acts on its own observation
+            return a
         return jnp.concatenate([a, sym.action(a)]) if args.twin else a
 
     def go(key):
