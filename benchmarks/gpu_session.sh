@@ -32,13 +32,11 @@ stage env_support 90 python3 benchmarks/env_throughput.py --num-envs 8192 --step
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s
 stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
 per=$(( ($(left) - 20) / 3 ))
-if ! want train; then
-  :
-elif [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
+if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
   RUNS=${RUNS:-/tmp/runs_gpu} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
     2000000000 --updates-per-call 10
-else
+elif want train; then
   echo "skip training: ${per}s per variant left"
 fi
 echo "done in $(( $(date +%s) - t0 ))s"

@@ -130,7 +130,7 @@ def test_stand_turn_cli_smoke(tmp_path):
     assert rrd.stat().st_size > 0
     # closed loop: the twin acts with the (equivariant) policy on its own observation
     _, rec = view.record(view.ViewCLI(run=str(run), steps=5, twin_policy=True))
-    n = int(np.argmax(rec.done[:, 0] > 0)) if rec.done[:, 0].any() else len(rec.done)
+    n = rec.first_episode()
     assert n >= 2 and float(np.max(rec.mirror_error[:n])) < 1e-4
 
 

@@ -14,15 +14,10 @@ def recorded():
     return view.record(view.ViewCLI(task="stand_turn", steps=6, actions="random", seed=3))
 
 
-def _first_episode(rec):
-    ends = np.flatnonzero(rec.done[:, 0] > 0)
-    return int(ends[0]) if len(ends) else len(rec.done)
-
-
 def test_twin_is_the_mirror_image(recorded):
     pure, rec = recorded
     assert rec.qpos.shape == (6, 2, pure.mj_model.nq)
-    n = _first_episode(rec)
+    n = rec.first_episode()
     assert n >= 2, "episode ended before the check could run"
     assert float(np.max(rec.mirror_error[:n])) < 1e-4  # float32 rounding, see test_stand_turn
     flip = np.array([1.0, -1.0, 1.0])

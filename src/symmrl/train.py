@@ -36,6 +36,7 @@ import numpy as np
 import tyro
 import yaml
 
+from symmrl import compile_cache
 from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
@@ -236,7 +237,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
     try:
         cfg, resume = parse_args(argv)
-        from symmrl import compile_cache
         from symmrl.ppo import parallel
 
         compile_cache.enable(cfg.compile_cache)

@@ -81,6 +81,12 @@ class Recording:
     mirror_error: np.ndarray
     dt: float
 
+    def first_episode(self) -> int:
+        """Steps recorded before the env's first episode end (at least 1). The end step
+        itself is excluded: it already shows the reset, which is not mirrored."""
+        ends = np.flatnonzero(self.done[:, 0] > 0)
+        return max(int(ends[0]), 1) if len(ends) else len(self.done)
+
 
 def record(args: ViewCLI) -> tuple[Any, Recording]:
     """Runs the rollout (jitted scan); returns ``(pure env, Recording)``."""
@@ -104,18 +110,16 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
         from symmrl.eval import make_policy
 
         act = make_policy(meta, env)
-        if args.twin_policy:
-            choose = lambda s, k: act(tree, s.obs)[0]
-        else:
-            choose = lambda s, k: act(tree, s.obs[:1])[0]
+        first = lambda s, k: act(tree, s.obs[:1])[0]
     elif args.actions == "zero":
-        choose = lambda s, k: jnp.zeros((1, env.action_size))
+        first = lambda s, k: jnp.zeros((1, env.action_size))
     else:
-        choose = lambda s, k: 0.5 * jax.random.normal(k, (1, env.action_size))
+        first = lambda s, k: 0.5 * jax.random.normal(k, (1, env.action_size))
 
-    def both(a):  # the env's action and, for the twin, its mirror image
-        if args.twin_policy:  # [2, A]: each acts on its own observation
-            return a
+    def actions(s, k):  # [n, A]: the env's action and, for the twin, its mirror image
+        if args.twin_policy:  # each acts with the policy on its own observation
+            return act(tree, s.obs)[0]
+        a = first(s, k)
         return jnp.concatenate([a, sym.action(a)]) if args.twin else a
 
     def go(key):
@@ -126,7 +130,7 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
             s = jax.tree.map(lambda x, y: x.at[1].set(y[0]), s, m)
 
         def step(s, k):
-            s = env.step(s, both(choose(s, k)))
+            s = env.step(s, actions(s, k))
             err = (jnp.max(jnp.abs(s.obs[1] - sym.obs(s.obs[0]))) if args.twin
                    else jnp.zeros(()))
             done = jnp.maximum(s.terminated, s.truncated)
@@ -150,10 +154,11 @@ _SHAPES = {
 }
 
 
-def geom_poses(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def geom_poses(model: mujoco.MjModel, qpos: np.ndarray,
+               data: mujoco.MjData | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World positions ``[G, 3]`` and rotation matrices ``[G, 3, 3]`` of every geom at
-    ``qpos`` (MuJoCo forward kinematics on the CPU)."""
-    data = mujoco.MjData(model)
+    ``qpos`` (MuJoCo forward kinematics on the CPU; ``data``: scratch to reuse)."""
+    data = mujoco.MjData(model) if data is None else data
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
     return data.geom_xpos.copy(), data.geom_xmat.reshape(-1, 3, 3).copy()
@@ -168,15 +173,20 @@ def _quat_xyzw(mats: np.ndarray) -> np.ndarray:
     return out
 
 
-def _geom_archetypes(model: mujoco.MjModel, pos: np.ndarray, mats: np.ndarray):
-    """``{name: rerun archetype}`` of the model's drawable geoms at the given poses."""
+def _drawable(model: mujoco.MjModel) -> dict[str, np.ndarray]:
+    """``{shape name: geom ids}`` of the model's visible geoms of each drawn type."""
+    groups = {name: np.flatnonzero((model.geom_type == gtype) & (model.geom_rgba[:, 3] > 0))
+              for gtype, name in _SHAPES.items()}
+    return {name: ids for name, ids in groups.items() if len(ids)}
+
+
+def _geom_archetypes(model: mujoco.MjModel, groups: dict[str, np.ndarray], pos: np.ndarray,
+                     mats: np.ndarray):
+    """``{name: rerun archetype}`` of the ``groups`` (`_drawable`) at the given poses."""
     import rerun as rr
 
     out = {}
-    for gtype, name in _SHAPES.items():
-        ids = np.flatnonzero((model.geom_type == gtype) & (model.geom_rgba[:, 3] > 0))
-        if not len(ids):
-            continue
+    for name, ids in groups.items():
         size, p, r = model.geom_size[ids], pos[ids], mats[ids]
         quats = [rr.Quaternion(xyzw=q) for q in _quat_xyzw(r)]
         colors = (np.clip(model.geom_rgba[ids], 0, 1) * 255).astype(np.uint8)
@@ -210,14 +220,15 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
     T, E = rec.reward.shape
     names = ["env", "twin"][:E]
     stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    groups, scratch = _drawable(model), mujoco.MjData(model)
     for t in tqdm(range(T), desc="rerun", disable=not progress):
         stream.set_time("step", sequence=t)
         stream.set_time("time", duration=t * rec.dt)
         for e, who in enumerate(names):
-            pos, mats = geom_poses(model, rec.qpos[t, e])
+            pos, mats = geom_poses(model, rec.qpos[t, e], scratch)
             if who == "twin":
                 pos = pos + np.array([twin_offset, 0.0, 0.0])
-            for shape, arch in _geom_archetypes(model, pos, mats).items():
+            for shape, arch in _geom_archetypes(model, groups, pos, mats).items():
                 stream.log(f"world/{who}/{shape}", arch)
             stream.log(f"reward/{who}", rr.Scalars(float(rec.reward[t, e])))
             stream.log(f"done/{who}", rr.Scalars(float(rec.done[t, e])))
@@ -237,9 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     write_rrd(pure.mj_model, rec, args.out, args.twin_offset)
-    first_done = np.flatnonzero(rec.done[:, 0] > 0)
-    # the step that ends an episode already shows the reset (not mirrored): exclude it
-    upto = max(int(first_done[0]), 1) if len(first_done) else len(rec.done)
+    upto = rec.first_episode()
     if args.twin:
         print(f"mirror error (max |obs(twin) - rho obs(env)|) over the first episode "
               f"({upto} steps): {float(np.max(rec.mirror_error[:upto])):.2e}")
