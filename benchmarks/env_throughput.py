@@ -10,6 +10,10 @@ alternate env and bare (so load changes hit both alike); medians are reported.
 Steps/s counts policy steps (env transitions): N × steps / time.
 
   python benchmarks/env_throughput.py --num-envs 4096 8192 16384 --steps 100
+  python benchmarks/env_throughput.py --num-envs 8192 --compare solver_iterations=1 \
+      solver_contacts=support 'solver_contacts=support solver_iterations=1'
+
+``vs base`` is each row's env steps/s over the first configuration's at the same size.
 """
 
 from __future__ import annotations
@@ -74,6 +78,16 @@ def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
             "env_compile": env_compile, "bare_compile": bare_compile}
 
 
+def _parse_kv(items, error) -> dict:
+    out = {}
+    for kv in items:
+        key, sep, value = kv.partition("=")
+        if not sep:
+            error(f"wants KEY=VALUE, got {kv!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
@@ -82,25 +96,31 @@ def main(argv=None):
     p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                    help="stand_turn config override (env and bare model), e.g. "
                         "solver_contacts=support; repeatable")
+    p.add_argument("--compare", nargs="+", default=[], metavar="'KEY=VALUE ...'",
+                   help="further configurations to run after the base one in the same "
+                        "process, each a space-separated set of overrides on top of "
+                        "--override, e.g. 'solver_iterations=1' 'solver_contacts=support'")
     args = p.parse_args(argv)
-    overrides = {}
-    for kv in args.override:
-        key, sep, value = kv.partition("=")
-        if not sep:
-            p.error(f"--override wants KEY=VALUE, got {kv!r}")
-        overrides[key] = yaml.safe_load(value)
+    base = _parse_kv(args.override, p.error)
+    configs = [("base", base)] + [
+        (c, {**base, **_parse_kv(c.split(), p.error)}) for c in args.compare]
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
           f"{args.steps} policy steps per call, median of {args.reps}"
-          + (f"; overrides {overrides}" if overrides else ""))
-    head = (f"{'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | {'env/bare':>8} | "
-            f"{'env compile s':>13} | {'bare compile s':>14}")
+          + (f"; base overrides {base}" if base else ""))
+    width = max(len(name) for name, _ in configs)
+    head = (f"{'config':<{width}} | {'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | "
+            f"{'env/bare':>8} | {'vs base':>7} | {'env compile s':>13} | {'bare compile s':>14}")
     print(head)
     print("-" * len(head))
-    for n in args.num_envs:
-        r = bench(n, args.steps, args.reps, overrides)
-        print(f"{r['envs']:>7} | {r['env_sps']:>12,.0f} | {r['bare_sps']:>12,.0f} | "
-              f"{r['ratio']:>8.3f} | {r['env_compile']:>13.1f} | {r['bare_compile']:>14.1f}",
-              flush=True)
+    first = {}
+    for name, overrides in configs:
+        for n in args.num_envs:
+            r = bench(n, args.steps, args.reps, overrides)
+            first.setdefault(n, r["env_sps"])
+            print(f"{name:<{width}} | {r['envs']:>7} | {r['env_sps']:>12,.0f} | "
+                  f"{r['bare_sps']:>12,.0f} | {r['ratio']:>8.3f} | "
+                  f"{r['env_sps'] / first[n]:>7.2f} | {r['env_compile']:>13.1f} | "
+                  f"{r['bare_compile']:>14.1f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
-# STAGES (default "nets env env_support train_throughput train"): which stages to run. Training runs
+# STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
+# "env_triton" (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). Training runs
 # live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
 # STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
@@ -13,7 +14,7 @@ out=${OUT:-.}
 budget=${BUDGET:-570}
 t0=$(date +%s)
 left() { echo $(( budget - ($(date +%s) - t0) )); }
-stages=" ${STAGES:-nets env env_support train_throughput train} "
+stages=" ${STAGES:-nets env env_matrix train_throughput train} "
 want() { [[ "$stages" == *" $1 "* ]]; }
 stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
   local name=$1 cap=$2; shift 2
@@ -27,10 +28,16 @@ stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
 # caller's JAX_DEFAULT_MATMUL_PRECISION (unset: JAX's default, TF32 on H100).
 stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.py --repeats 5
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
-stage env_support 90 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
-  --override solver_contacts=support
-# ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s
-stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 2
+# solver settings at 8192 envs, one process, ratios to the reference settings ("base")
+stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --compare solver_iterations=1 solver_contacts=support \
+  "solver_contacts=support solver_iterations=1"
+stage env_triton 70 env XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true" \
+  python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2
+# ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s.
+# --updates 10 = the training's --updates-per-call: its programs land in the compile
+# cache, and the training stage (same machine) loads them instead of compiling.
+stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10
 per=$(( ($(left) - 20) / 3 ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"

@@ -2,10 +2,14 @@
 
 For each variant: one jitted call of ``--updates`` PPO updates (rollout of T steps over
 N envs + 5 epochs x 4 minibatches), timed after compiling; env steps/s = N*T*updates /
-seconds. The raw env is a jitted ``lax.scan`` of the same VecEnv with random actions.
-Ratios are taken within the run (machines are noisy).
+seconds. The program is the one ``python -m symmrl.train`` runs with
+``--updates-per-call`` equal to ``--updates`` (`parallel.sharded_runner` on a one-device
+mesh), and the persistent compile cache is on (``--compile-cache``), so a training run
+that follows on the same machine loads these programs instead of compiling them. The
+raw env is a jitted ``lax.scan`` of the same VecEnv with random actions, the same number
+of steps. Ratios are taken within the run (machines are noisy).
 
-  python benchmarks/train_throughput.py --task stand_turn --num-envs 8192 --updates 5
+  python benchmarks/train_throughput.py --task stand_turn --num-envs 8192 --updates 10
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ import warnings
 import jax
 import jax.numpy as jnp
 
+from symmrl import compile_cache
 from symmrl.envs import make
+from symmrl.ppo import parallel
 from symmrl.ppo.config import PPOConfig
 from symmrl.ppo.train import Trainer
 
@@ -56,23 +62,30 @@ def time_updates(run, state, steps_per_call: int) -> tuple[float, float]:
 
 def bench_variant(env, cfg: PPOConfig, variant: str, updates: int) -> tuple[float, float]:
     trainer = Trainer(env, cfg, variant)
-    return time_updates(trainer.runner(updates), trainer.init_seeds(0, 1),
-                        cfg.batch_size * updates)
+    mesh = parallel.make_mesh(1)
+    state = parallel.shard_state(trainer.init_seeds(0, 1), mesh)
+    run = parallel.sharded_runner(trainer, updates, mesh, state)
+    return time_updates(run, state, cfg.batch_size * updates)
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", default="stand_turn")
     p.add_argument("--num-envs", type=int, default=8192)
-    p.add_argument("--updates", type=int, default=5, help="PPO updates per timed call")
+    p.add_argument("--updates", type=int, default=10,
+                   help="PPO updates per timed call (train's --updates-per-call, default 10)")
     p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"])
+    p.add_argument("--compile-cache", default=compile_cache.DEFAULT,
+                   help="persistent compile cache directory ('' = off), as in train")
     args = p.parse_args()
+    cache = compile_cache.enable(args.compile_cache)
     warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
     cfg = PPOConfig(num_envs=args.num_envs)
     env = make(args.task, num_envs=args.num_envs)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}; task {args.task}, "
           f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call, matmul precision "
-          f"{jax.config.jax_default_matmul_precision or 'default'}", flush=True)
+          f"{jax.config.jax_default_matmul_precision or 'default'}; compile cache {cache}",
+          flush=True)
     raw = bench_env(env, cfg.num_steps * args.updates)
     print(f"raw env: {raw:,.0f} steps/s", flush=True)
     rows = []

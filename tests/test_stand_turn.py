@@ -67,6 +67,17 @@ def test_config_and_registry():
         E.make("stand_turn", no_such_key=1)
 
 
+def test_solver_iteration_overrides():
+    """None keeps the MJCF's <option>; an int reaches the MJX model; < 1 is refused."""
+    base = E.make("stand_turn", randomize=False)
+    assert (base.mjx_model.opt.iterations, base.mjx_model.opt.ls_iterations) == (2, 4)
+    env = E.make("stand_turn", randomize=False, solver_iterations=1, ls_iterations=6)
+    assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (1, 6)
+    assert env.mj_model.opt.iterations == 1
+    with pytest.raises(ValueError, match="solver_iterations must be None or >= 1"):
+        E.make("stand_turn", solver_iterations=0)
+
+
 def test_reset_shapes_and_mirror_of_reset(pure, pure_reset):
     s = pure_reset(jax.random.PRNGKey(1))
     assert s.obs.shape == (47,) and s.critic_obs.shape == (82,)

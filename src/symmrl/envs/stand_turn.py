@@ -80,11 +80,19 @@ class StandTurnConfig:
         "the feet and rear knees are; trunk, head, thigh and front-knee contacts are found "
         "geometrically (lg.floor_distance < 0) for terminations, penalties and the critic's "
         "flags, and those geoms pass through the floor (23 -> 6 solver contacts)")
+    solver_iterations: int | None = _f(
+        None, "Newton iterations per physics step; None: the MJCF's <option> (2)")
+    ls_iterations: int | None = _f(
+        None, "line-search iterations per Newton iteration; None: the MJCF's <option> (4)")
 
     def __post_init__(self):
         if self.solver_contacts not in SOLVER_CONTACTS:
             raise ValueError(f"solver_contacts must be one of {SOLVER_CONTACTS}, got "
                              f"{self.solver_contacts!r}")
+        for name in ("solver_iterations", "ls_iterations"):
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ValueError(f"{name} must be None or >= 1, got {v}")
 
 
 def _geometric_contacts(mj, ids: lg.RobotIds) -> tuple[np.ndarray, np.ndarray]:
@@ -116,6 +124,10 @@ class StandTurn(Env):
         if config.solver_contacts == "support":
             self._geo_geoms, self._geo_rows = _geometric_contacts(mj, self.ids)
             mj.geom_conaffinity[self._geo_geoms] = 0
+        if config.solver_iterations is not None:
+            mj.opt.iterations = config.solver_iterations
+        if config.ls_iterations is not None:
+            mj.opt.ls_iterations = config.ls_iterations
         self.mj_model = mj
         self.mjx_model = mjx.put_model(mj)
         self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
