@@ -23,11 +23,11 @@ import time
 
 import jax
 import numpy as np
-import yaml
 from mujoco import mjx
 
 import symmrl.envs as E
 from symmrl.envs.robots import cyberdog2 as cd2
+from symmrl.train import parse_overrides
 
 
 def _compile(fn, *args):
@@ -79,13 +79,10 @@ def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
 
 
 def _parse_kv(items, error) -> dict:
-    out = {}
-    for kv in items:
-        key, sep, value = kv.partition("=")
-        if not sep:
-            error(f"wants KEY=VALUE, got {kv!r}")
-        out[key] = yaml.safe_load(value)
-    return out
+    try:
+        return parse_overrides(items)
+    except ValueError as e:
+        error(str(e))
 
 
 def main(argv=None):
@@ -93,7 +90,7 @@ def main(argv=None):
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
     p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
-    p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--override", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
                    help="stand_turn config override (env and bare model), e.g. "
                         "solver_contacts=support; repeatable")
     p.add_argument("--compare", nargs="+", default=[], metavar="'KEY=VALUE ...'",

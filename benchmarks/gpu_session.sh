@@ -6,7 +6,9 @@
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
-# "env_triton" (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). Training runs
+# "env_support", "train_throughput_support" (solver_contacts=support) and "env_triton"
+# (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
+# "solver_contacts=support"): task overrides for new training runs. Training runs
 # live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
 # STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
@@ -28,10 +30,16 @@ stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
 # caller's JAX_DEFAULT_MATMUL_PRECISION (unset: JAX's default, TF32 on H100).
 stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.py --repeats 5
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
-# solver settings at 8192 envs, one process, ratios to the reference settings ("base")
+# solver settings at 8192 envs, one process, ratios to the reference settings ("base").
+# solver_iterations=1 is measured for the record only: it chatters at rest (MJCF README).
 stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
   --compare solver_iterations=1 solver_contacts=support \
   "solver_contacts=support solver_iterations=1"
+# the opt-in 6-contact solver at the three sizes, and training on it
+stage env_support 150 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 \
+  --steps 50 --reps 2 --override solver_contacts=support
+stage train_throughput_support 200 python3 benchmarks/train_throughput.py --num-envs 8192 \
+  --updates 10 --override solver_contacts=support
 stage env_triton 70 env XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true" \
   python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s.
@@ -41,7 +49,7 @@ stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 819
 per=$(( ($(left) - 20) / 3 ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
-  RUNS=${RUNS:-/tmp/runs_gpu} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
+  RUNS=${RUNS:-/tmp/runs_gpu} TRAIN_ENV=${TRAIN_ENV:-} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
     2000000000 --updates-per-call 10
 elif want train; then
   echo "skip training: ${per}s per variant left"

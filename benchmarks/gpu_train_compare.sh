@@ -6,7 +6,8 @@
 # checkpoint still saved); RUN_TIMEOUT (seconds) is a hard cap. metrics.csv is flushed
 # every call. RUNS (default runs_gpu) is where runs live: a run already there is
 # continued with --resume, so a second device call on a still-warm machine (RUNS outside
-# the carried tree, e.g. /tmp/runs_gpu) extends the first call's runs.
+# the carried tree, e.g. /tmp/runs_gpu) extends the first call's runs. TRAIN_ENV
+# ("KEY=VALUE ..."): task overrides for new runs (train --env); resumed runs keep theirs.
 # Results: $OUT/runs.tgz (or ./runs.tgz), and the runs' stdout in $OUT/train_*.log.
 set -u
 task=${1:-stand_turn}; steps=${2:-50000000}; shift 2 || true
@@ -20,6 +21,7 @@ for v in ppo aug eqic; do
   else
     args=(--task "$task" --variant "$v" --config "configs/$task.yaml" --out "$runs"
           --name "$task-$v" --no-progress --checkpoint-every 0)
+    [ -n "${TRAIN_ENV:-}" ] && args+=(--env $TRAIN_ENV)
   fi
   ${RUN_TIMEOUT:+timeout $RUN_TIMEOUT} python3 -m symmrl.train "${args[@]}" \
     --total-steps "$steps" ${TIME_LIMIT:+--time-limit $TIME_LIMIT} "$@" 2>&1 \

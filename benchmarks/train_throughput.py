@@ -26,6 +26,7 @@ from symmrl.envs import make
 from symmrl.ppo import parallel
 from symmrl.ppo.config import PPOConfig
 from symmrl.ppo.train import Trainer
+from symmrl.train import parse_overrides
 
 
 def bench_env(env, steps: int) -> float:
@@ -75,16 +76,23 @@ def main():
     p.add_argument("--updates", type=int, default=10,
                    help="PPO updates per timed call (train's --updates-per-call, default 10)")
     p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"])
+    p.add_argument("--override", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="task config overrides, as train's --env (e.g. solver_contacts=support)")
     p.add_argument("--compile-cache", default=compile_cache.DEFAULT,
                    help="persistent compile cache directory ('' = off), as in train")
     args = p.parse_args()
     cache = compile_cache.enable(args.compile_cache)
     warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
     cfg = PPOConfig(num_envs=args.num_envs)
-    env = make(args.task, num_envs=args.num_envs)
+    try:
+        overrides = parse_overrides(args.override)
+    except ValueError as e:
+        p.error(str(e))
+    env = make(args.task, num_envs=args.num_envs, **overrides)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}; task {args.task}, "
           f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call, matmul precision "
-          f"{jax.config.jax_default_matmul_precision or 'default'}; compile cache {cache}",
+          f"{jax.config.jax_default_matmul_precision or 'default'}; compile cache {cache}"
+          + (f"; env overrides {overrides}" if overrides else ""),
           flush=True)
     raw = bench_env(env, cfg.num_steps * args.updates)
     print(f"raw env: {raw:,.0f} steps/s", flush=True)

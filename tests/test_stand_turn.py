@@ -446,6 +446,31 @@ def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_step):
     assert np.all(np.asarray(s.data.xpos[ids.feet, 2]) < 0.03)
 
 
+def _rest_joint_speed(step, state, steps=100, settle=40) -> float:
+    """Max |q̇| (rad/s) over steps settle..steps of zero actions from the sit start."""
+    peak = 0.0
+    for i in range(steps):
+        state = step(state, jnp.zeros(12))
+        if i >= settle:
+            peak = max(peak, float(jnp.abs(state.data.qvel[6:]).max()))
+    return peak
+
+
+def test_default_solver_settles_at_rest(pure, pure_step):
+    """Zero actions: the robot stands on four feet and comes to rest (2 Newton iterations:
+    max |q̇| 0.047 rad/s over steps 40-100, measured; 1 iteration chatters, see below)."""
+    assert _rest_joint_speed(pure_step, pure.reset(jax.random.PRNGKey(0))) < 0.2
+
+
+@pytest.mark.slow
+def test_one_newton_iteration_chatters_at_rest():
+    """Why the MJCF keeps iterations=2: with 1 the standing robot never settles (max |q̇|
+    6.2 rad/s over steps 40-100, 8.99 with solver_contacts='all', 5.3 with 10 line-search
+    steps; measured on the CPU, 2026-12-13), though it is 1.48x faster on an H100."""
+    env = E.make("stand_turn", randomize=False, solver_iterations=1)
+    assert _rest_joint_speed(jax.jit(env.step), env.reset(jax.random.PRNGKey(0))) > 1.0
+
+
 def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
     """The sit pose puts the calves (135°) near their 145° limit: a policy that holds it
     (a = (q − q0)/0.25) is ended at t = 4 by "joint within 5° of its limit (t > 3)", and

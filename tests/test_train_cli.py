@@ -24,7 +24,8 @@ def test_help_lists_tasks_variants_and_options(capsys):
     assert train.main(["--help"]) == 0
     out = capsys.readouterr().out
     for word in ("probe", "stand_turn", "ppo", "aug", "eqic", "--num-envs", "--total-steps",
-                 "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm"):
+                 "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm",
+                 "--env"):
         assert word in out, word
 
 
@@ -60,6 +61,23 @@ def test_unknown_env_override(tmp_path, capsys):
     p.write_text(yaml.safe_dump({"task": "probe", "env": {"episode_lenght": 5}}))
     assert train.main(["--config", str(p), *TINY]) == 2
     assert "episode_lenght" in _flat(capsys.readouterr().err)
+
+
+def test_env_overrides_on_the_command_line(tmp_path, capsys):
+    p = tmp_path / "preset.yaml"
+    p.write_text(yaml.safe_dump({"task": "probe", "env": {"episode_length": 5}}))
+    cfg, _ = train.parse_args(["--config", str(p), "--env", "dt=0.05", "episode_length=7"])
+    assert cfg.env_overrides == {"episode_length": 7, "dt": 0.05}
+    with pytest.raises(ValueError, match="an override must be KEY=VALUE, got 'dt'"):
+        train.parse_args(["--task", "probe", "--env", "dt"])
+    assert train.main(["--task", "probe", *TINY, "--env", "episode_lenght=5"]) == 2
+    err = _flat(capsys.readouterr().err)
+    assert "episode_lenght" in err and "valid keys: episode_length" in err
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump(train.to_dict(cfg)))
+    with pytest.raises(ValueError, match="cannot change env when resuming"):
+        train.parse_args(["--resume", str(run), "--env", "dt=0.1"])
 
 
 def test_presets_parse():

@@ -54,6 +54,9 @@ class TrainCLI:
     """YAML preset (configs/<task>.yaml): a partial TrainConfig, optional 'env:' section."""
     resume: str | None = None
     """Continue the run in this directory from its latest checkpoint (same numbers)."""
+    env: tuple[str, ...] = ()
+    """Task overrides KEY=VALUE (values read as YAML) on top of the preset's 'env:' section,
+    e.g. --env solver_contacts=support episode_length=500; unknown keys are errors."""
 
 
 def _tasks() -> tuple[str, ...]:
@@ -107,6 +110,10 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
                    default=TrainCLI(train=base, config=known.config, resume=known.resume))
     cfg = cli.train
     check_task(cfg.task)
+    if cli.env:
+        if cli.resume:
+            raise ValueError("cannot change env when resuming (--env); the run keeps its own")
+        cfg = dataclasses.replace(cfg, env={**cfg.env_overrides, **parse_overrides(cli.env)})
     if cli.resume:
         changed = [f.name for f in dataclasses.fields(TrainConfig)
                    if f.name not in RESUMABLE and getattr(cfg, f.name) != getattr(base, f.name)]
@@ -114,6 +121,21 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
             raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
                              f"{', '.join(RESUMABLE)} may differ")
     return cfg, cli.resume
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` to a dict, each value parsed as YAML (``1`` int, ``a`` str).
+
+    Raises:
+      ValueError: on an item without ``=``.
+    """
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"an override must be KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
 
 
 def _new_run_dir(cfg: TrainConfig) -> str:
