@@ -8,7 +8,8 @@
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
-# "solver_contacts=support"): task overrides for new training runs. Training runs
+# "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
+# 2e9, i.e. time-limited): the same step budget for every variant. Training runs
 # live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
 # STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
@@ -50,7 +51,7 @@ per=$(( ($(left) - 20) / 3 ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
   RUNS=${RUNS:-/tmp/runs_gpu} TRAIN_ENV=${TRAIN_ENV:-} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
-    2000000000 --updates-per-call 10
+    "${TOTAL_STEPS:-2000000000}" --updates-per-call 10
 elif want train; then
   echo "skip training: ${per}s per variant left"
 fi
