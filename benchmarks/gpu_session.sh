@@ -40,13 +40,13 @@ stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --step
 stage env_support 150 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 \
   --steps 50 --reps 2 --override solver_contacts=support
 stage train_throughput_support 200 python3 benchmarks/train_throughput.py --num-envs 8192 \
-  --updates 10 --override solver_contacts=support
+  --updates 10 --reps 3 --override solver_contacts=support
 stage env_triton 70 env XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true" \
   python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s.
 # --updates 10 = the training's --updates-per-call: its programs land in the compile
 # cache, and the training stage (same machine) loads them instead of compiling.
-stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10
+stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 --reps 3
 per=$(( ($(left) - 20) / 3 ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"

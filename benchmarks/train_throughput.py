@@ -20,6 +20,7 @@ import warnings
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from symmrl import compile_cache
 from symmrl.envs import make
@@ -29,7 +30,7 @@ from symmrl.ppo.train import Trainer
 from symmrl.train import parse_overrides
 
 
-def bench_env(env, steps: int) -> float:
+def bench_env(env, steps: int, reps: int = 1) -> float:
     n, a = env.num_envs, env.action_size
 
     @jax.jit
@@ -41,32 +42,39 @@ def bench_env(env, steps: int) -> float:
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     state = run(state, jax.random.PRNGKey(1))
     jax.block_until_ready(state)
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(state, jax.random.PRNGKey(2)))
-    return n * steps / (time.perf_counter() - t0)
+    times = []
+    for r in range(reps):
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + r)))
+        times.append(time.perf_counter() - t0)
+    return n * steps / float(np.median(times))
 
 
-def time_updates(run, state, steps_per_call: int) -> tuple[float, float]:
+def time_updates(run, state, steps_per_call: int, reps: int = 1) -> tuple[float, float]:
     """``(env steps/s, compile s)`` of a jitted ``state -> (state, metrics)`` runner.
 
-    The first call compiles and warms up; the second is timed.
+    The first call compiles and warms up; the next ``reps`` calls are timed (median).
     """
     t0 = time.perf_counter()
     state, _ = run(state)
     jax.block_until_ready(state)
     compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    state, m = run(state)
-    jax.block_until_ready(m)
-    return steps_per_call / (time.perf_counter() - t0), compile_s
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        state, m = run(state)
+        jax.block_until_ready(m)
+        times.append(time.perf_counter() - t0)
+    return steps_per_call / float(np.median(times)), compile_s
 
 
-def bench_variant(env, cfg: PPOConfig, variant: str, updates: int) -> tuple[float, float]:
+def bench_variant(env, cfg: PPOConfig, variant: str, updates: int,
+                  reps: int = 1) -> tuple[float, float]:
     trainer = Trainer(env, cfg, variant)
     mesh = parallel.make_mesh(1)
     state = parallel.shard_state(trainer.init_seeds(0, 1), mesh)
     run = parallel.sharded_runner(trainer, updates, mesh, state)
-    return time_updates(run, state, cfg.batch_size * updates)
+    return time_updates(run, state, cfg.batch_size * updates, reps)
 
 
 def main():
@@ -76,6 +84,7 @@ def main():
     p.add_argument("--updates", type=int, default=10,
                    help="PPO updates per timed call (train's --updates-per-call, default 10)")
     p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"])
+    p.add_argument("--reps", type=int, default=1, help="timed calls per variant (median)")
     p.add_argument("--override", nargs="+", default=[], metavar="KEY=VALUE",
                    help="task config overrides, as train's --env (e.g. solver_contacts=support)")
     p.add_argument("--compile-cache", default=compile_cache.DEFAULT,
@@ -90,15 +99,16 @@ def main():
         p.error(str(e))
     env = make(args.task, num_envs=args.num_envs, **overrides)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}; task {args.task}, "
-          f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call, matmul precision "
+          f"{args.num_envs} envs, T={cfg.num_steps}, {args.updates} updates/call, median of "
+          f"{args.reps} timed call(s), matmul precision "
           f"{jax.config.jax_default_matmul_precision or 'default'}; compile cache {cache}"
           + (f"; env overrides {overrides}" if overrides else ""),
           flush=True)
-    raw = bench_env(env, cfg.num_steps * args.updates)
+    raw = bench_env(env, cfg.num_steps * args.updates, args.reps)
     print(f"raw env: {raw:,.0f} steps/s", flush=True)
     rows = []
     for v in args.variants:
-        sps, comp = bench_variant(env, cfg, v, args.updates)
+        sps, comp = bench_variant(env, cfg, v, args.updates, args.reps)
         rows.append((v, sps, comp))
         print(f"{v}: {sps:,.0f} steps/s (compile {comp:.1f} s)", flush=True)
     base = {v: s for v, s, _ in rows}.get("ppo", rows[0][1])
