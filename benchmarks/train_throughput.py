@@ -31,29 +31,27 @@ from symmrl.train import parse_overrides
 
 
 def bench_env(env, steps: int, reps: int = 1) -> float:
+    """Raw env steps/s: `time_updates` of a jitted scan of ``steps`` random-action steps."""
     n, a = env.num_envs, env.action_size
 
     @jax.jit
-    def run(state, key):
+    def run(carry):  # (state, key) -> ((state, next key), no metrics)
+        state, key = carry
+        key, k = jax.random.split(key)
+
         def body(s, k):
             return env.step(s, jax.random.uniform(k, (n, a), minval=-1, maxval=1)), ()
-        return jax.lax.scan(body, state, jax.random.split(key, steps))[0]
+        return (jax.lax.scan(body, state, jax.random.split(k, steps))[0], key), ()
 
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    state = run(state, jax.random.PRNGKey(1))
-    jax.block_until_ready(state)
-    times = []
-    for r in range(reps):
-        t0 = time.perf_counter()
-        state = jax.block_until_ready(run(state, jax.random.PRNGKey(2 + r)))
-        times.append(time.perf_counter() - t0)
-    return n * steps / float(np.median(times))
+    return time_updates(run, (state, jax.random.PRNGKey(1)), n * steps, reps)[0]
 
 
 def time_updates(run, state, steps_per_call: int, reps: int = 1) -> tuple[float, float]:
     """``(env steps/s, compile s)`` of a jitted ``state -> (state, metrics)`` runner.
 
-    The first call compiles and warms up; the next ``reps`` calls are timed (median).
+    The first call compiles and warms up; the next ``reps`` calls are timed (median),
+    each until its state and metrics are ready.
     """
     t0 = time.perf_counter()
     state, _ = run(state)
@@ -63,7 +61,7 @@ def time_updates(run, state, steps_per_call: int, reps: int = 1) -> tuple[float,
     for _ in range(reps):
         t0 = time.perf_counter()
         state, m = run(state)
-        jax.block_until_ready(m)
+        jax.block_until_ready((state, m))
         times.append(time.perf_counter() - t0)
     return steps_per_call / float(np.median(times)), compile_s
 
