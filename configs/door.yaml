@@ -15,6 +15,7 @@ ppo:
   lr_schedule: fixed        # desired_kl 0.005 unused
   desired_kl: 0.005
   clip_eps: 0.2
+  dual_clip: 3.0            # not in the reference (docs/deviations.md, PPO): keeps aug finite
   gamma: 0.99
   gae_lambda: 0.95
   value_coef: 1.0

@@ -94,3 +94,48 @@ def test_adaptive_lr():
     np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-3), 0.001, 0.005), 1.5e-3)
     np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-3), 0.005, 0.005), 1e-3)
     np.testing.assert_allclose(adapt_learning_rate(jnp.float32(1e-5), 1.0, 0.005), 1e-5)
+
+
+def _one(advantage, log_ratio):
+    """One sample under PARAMS (obs 1, action 0.5 = the mean) with the given log-ratio."""
+    logp = -0.5 * LOG2PI
+    return Batch(obs=jnp.ones((1, 1)), critic_obs=jnp.ones((1, 1)), action=jnp.full((1, 1), 0.5),
+                 old_log_prob=jnp.array([logp - log_ratio]), old_value=jnp.ones(1),
+                 old_mean=jnp.full((1, 1), 0.5), old_log_std=jnp.zeros((1, 1)),
+                 advantage=jnp.array([advantage]), returns=jnp.ones(1))
+
+
+def test_dual_clip_caps_negative_advantages():
+    # A = -2, r = 5: plain clipped surrogate max(2*5, 2*1.2) = 10; dual clip 3 caps it at 6,
+    # and the capped sample pushes nothing (zero gradient). A > 0 is never capped.
+    b = _one(-2.0, math.log(5.0))
+    plain = LossCoefs(0.2, 0.0, 0.0, True, None)
+    dual = LossCoefs(0.2, 0.0, 0.0, True, 3.0)
+    np.testing.assert_allclose(ppo_loss(PARAMS, b, policy, value, plain)[1]["loss/surrogate"],
+                               10.0, rtol=1e-6)
+    np.testing.assert_allclose(ppo_loss(PARAMS, b, policy, value, dual)[1]["loss/surrogate"],
+                               6.0, rtol=1e-6)
+    g = jax.grad(lambda p: ppo_loss(p, b, policy, value, dual)[0])(PARAMS)
+    assert float(jnp.abs(g["w"]).max()) == 0.0
+    # r = 2 < 3: not capped, gradient -A * r * dlogp/dw with dlogp/dw = 0 at the mean ->
+    # use log_std instead: dlogp/dlog_std = z^2 - 1 = -1 -> d/dlog_std = 2 * 2 * -1 = -4
+    b2 = _one(-2.0, math.log(2.0))
+    g2 = jax.grad(lambda p: ppo_loss(p, b2, policy, value, dual)[0])(PARAMS)
+    np.testing.assert_allclose(g2["log_std"][0], -4.0, rtol=1e-6)
+    bp = _one(2.0, math.log(5.0))  # A > 0: clipped at 1.2 -> -2.4 with or without dual clip
+    np.testing.assert_allclose(ppo_loss(PARAMS, bp, policy, value, dual)[1]["loss/surrogate"],
+                               -2.4, rtol=1e-6)
+
+
+def test_huge_ratios_give_finite_loss_and_gradient():
+    """A mirrored sample far in π_old's tail: log r = 200 would overflow exp (inf) and the
+    clipped branch's zero gradient times inf is NaN; log r is clamped to ±20 first."""
+    for adv in (1.0, -1.0):
+        for log_ratio in (200.0, -200.0):
+            for dual in (None, 3.0):
+                coefs = LossCoefs(0.2, 1.0, 0.01, True, dual)
+                b = _one(adv, log_ratio)
+                loss, g = jax.value_and_grad(
+                    lambda p: ppo_loss(p, b, policy, value, coefs)[0])(PARAMS)
+                assert np.isfinite(float(loss)), (adv, log_ratio, dual)
+                assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(g))

@@ -35,6 +35,7 @@ def test_help_lists_tasks_variants_and_options(capsys):
     (["--task", "probe", "--num-envs", "5", "--num-steps", "3", "--num-minibatches", "4"],
      "not divisible by num_minibatches"),
     (["--task", "probe", "--gamma", "1.5"], "gamma must lie in [0, 1]"),
+    (["--task", "probe", "--dual-clip", "0.5"], "dual_clip must be > 1 or null (off)"),
     (["--config", "nope.yaml"], "no such file"),
 ])
 def test_bad_values_are_clear_errors(argv, message, capsys):

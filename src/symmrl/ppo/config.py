@@ -69,6 +69,10 @@ class PPOConfig:
     """Target KL for the adaptive schedule (unused when fixed)."""
     clip_eps: float = 0.2
     """PPO ratio clip, also used for the clipped value loss."""
+    dual_clip: float | None = 3.0
+    """Dual-clip PPO: a sample with advantage A < 0 adds at most dual_clip*|A| to the
+    surrogate (null: off, as the reference). Keeps aug stable: its mirrored samples can have
+    huge ratios pi(g.a|g.s) / pi_old(g.a|g.s)."""
     gamma: float = 0.99
     """Discount factor."""
     gae_lambda: float = 0.95
@@ -111,6 +115,8 @@ class PPOConfig:
                      "obs_clip", "adam_eps"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.dual_clip is not None and not self.dual_clip > 1.0:
+            raise ValueError(f"dual_clip must be > 1 or null (off), got {self.dual_clip!r}")
         for name in ("clip_eps", "value_coef", "entropy_coef"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")

@@ -61,6 +61,11 @@ class LossCoefs(NamedTuple):
     value_coef: float = 1.0
     entropy_coef: float = 0.01
     clip_value_loss: bool = True
+    dual_clip: float | None = 3.0
+
+
+LOG_RATIO_MAX = 20.0
+"""|log π/π_old| is clamped to this before ``exp`` (its gradient is zero beyond)."""
 
 
 def gaussian_kl(mean0, log_std0, mean1, log_std1) -> jax.Array:
@@ -75,7 +80,12 @@ def ppo_loss(
     """Clipped-surrogate PPO loss (rsl_rl form) on one minibatch.
 
     ``loss = surrogate + value_coef * value_loss - entropy_coef * entropy`` with
-      surrogate = mean(max(-A·r, -A·clip(r, 1 ± ε))), r = exp(log π − log π_old);
+      surrogate = mean(max(-A·r, -A·clip(r, 1 ± ε))), r = exp(log π − log π_old), and
+        with ``dual_clip = c`` each term of a sample with A < 0 capped at c·|A| (dual-clip
+        PPO, Ye et al. 2020; ``None``: off, as the reference). log r is clamped to ±20
+        first (`LOG_RATIO_MAX`): a mirrored sample of ``aug`` far in the tail of
+        π_old(·|g·s) can have log r > 88, where exp overflows and the clipped branch's
+        zero gradient times inf is NaN (that is how an aug run on the GPU died);
       value_loss = mean(max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)) (clipped), or
         mean((V − R)²) when ``clip_value_loss`` is off; no ½ factor, as the reference;
       entropy = mean over samples of the Gaussian entropy (summed over actions).
@@ -86,10 +96,14 @@ def ppo_loss(
     """
     mean, log_std = policy(params, batch.obs)
     log_p = distribution.log_prob(mean, log_std, batch.action)
-    ratio = jnp.exp(log_p - batch.old_log_prob)
+    ratio = jnp.exp(jnp.clip(log_p - batch.old_log_prob, -LOG_RATIO_MAX, LOG_RATIO_MAX))
     adv = batch.advantage
     clipped = jnp.clip(ratio, 1.0 - coefs.clip_eps, 1.0 + coefs.clip_eps)
-    surrogate = jnp.mean(jnp.maximum(-adv * ratio, -adv * clipped))
+    per_sample = jnp.maximum(-adv * ratio, -adv * clipped)
+    if coefs.dual_clip is not None:
+        per_sample = jnp.where(adv < 0, jnp.minimum(per_sample, -coefs.dual_clip * adv),
+                               per_sample)
+    surrogate = jnp.mean(per_sample)
 
     v = value(params, batch.critic_obs)
     if coefs.clip_value_loss:
@@ -109,6 +123,9 @@ def ppo_loss(
         "loss/approx_kl": jax.lax.stop_gradient(kl),
         "loss/clip_fraction": jnp.mean((jnp.abs(ratio - 1.0) > coefs.clip_eps).astype(ratio.dtype)),
     }
+    if coefs.dual_clip is not None:  # samples whose term the cap replaced
+        aux["loss/dual_clip_fraction"] = jnp.mean(
+            ((adv < 0) & (ratio > coefs.dual_clip)).astype(ratio.dtype))
     return loss, aux
 
 

@@ -69,7 +69,7 @@ class Trainer:
             optax.scale_by_adam(eps=cfg.adam_eps),
         )
         self.coefs = LossCoefs(cfg.clip_eps, cfg.value_coef, cfg.entropy_coef,
-                               cfg.clip_value_loss)
+                               cfg.clip_value_loss, cfg.dual_clip)
 
     # ------------------------------------------------------------------ networks
 
