@@ -7,7 +7,7 @@
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support), "env_ls"
-# (line-search steps) and "env_triton"
+# (line-search steps), "env_cg" (CG solver) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
 # 2e9, i.e. time-limited): the same step budget for every variant. Training runs
@@ -41,6 +41,10 @@ stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --step
 # both branches run), though on the CPU ls 2 gives the same trajectory as ls 4
 stage env_ls 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
   --compare ls_iterations=2 ls_iterations=1 "solver_contacts=support ls_iterations=2"
+# conjugate gradient (no Cholesky per iteration); 4 CG iterations settle at rest on the CPU
+stage env_cg 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --compare "solver=CG solver_iterations=4" "solver=CG solver_iterations=3" \
+  "solver_contacts=support solver=CG solver_iterations=4"
 # the opt-in 6-contact solver at the three sizes, and training on it
 stage env_support 150 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 \
   --steps 50 --reps 2 --override solver_contacts=support

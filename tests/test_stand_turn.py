@@ -77,6 +77,11 @@ def test_solver_iteration_overrides():
     assert env.mj_model.opt.iterations == 1
     with pytest.raises(ValueError, match="solver_iterations must be None or >= 1"):
         E.make("stand_turn", solver_iterations=0)
+    assert base.mjx_model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    cg = E.make("stand_turn", randomize=False, solver="CG")
+    assert cg.mjx_model.opt.solver == mujoco.mjtSolver.mjSOL_CG
+    with pytest.raises(ValueError, match=r"solver must be None or one of \('Newton', 'CG'\)"):
+        E.make("stand_turn", solver="PGS")
 
 
 def test_reset_shapes_and_mirror_of_reset(pure, pure_reset):

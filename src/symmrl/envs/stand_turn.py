@@ -15,6 +15,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from mujoco import mjx
 
@@ -46,6 +47,7 @@ REWARD_SCALES = {
 
 
 SOLVER_CONTACTS = ("all", "support")
+SOLVERS = ("Newton", "CG")
 SUPPORT_BODIES = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
 """Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``."""
 GEOMETRIC_FORCE = 10.0
@@ -84,11 +86,16 @@ class StandTurnConfig:
         None, "Newton iterations per physics step; None: the MJCF's <option> (2)")
     ls_iterations: int | None = _f(
         None, "line-search iterations per Newton iteration; None: the MJCF's <option> (4)")
+    solver: str | None = _f(
+        None, "constraint solver, 'Newton' or 'CG' (no Cholesky factorisation, cheaper "
+        "iterations); None: the MJCF's <option> (Newton)")
 
     def __post_init__(self):
         if self.solver_contacts not in SOLVER_CONTACTS:
             raise ValueError(f"solver_contacts must be one of {SOLVER_CONTACTS}, got "
                              f"{self.solver_contacts!r}")
+        if self.solver is not None and self.solver not in SOLVERS:
+            raise ValueError(f"solver must be None or one of {SOLVERS}, got {self.solver!r}")
         for name in ("solver_iterations", "ls_iterations"):
             v = getattr(self, name)
             if v is not None and v < 1:
@@ -128,6 +135,8 @@ class StandTurn(Env):
             mj.opt.iterations = config.solver_iterations
         if config.ls_iterations is not None:
             mj.opt.ls_iterations = config.ls_iterations
+        if config.solver is not None:
+            mj.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{config.solver.upper()}")
         self.mj_model = mj
         self.mjx_model = mjx.put_model(mj)
         self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
