@@ -65,6 +65,29 @@ def test_augmentation_changes_loss_and_gradient_of_plain_mlps():
     assert diff > 1e-4
 
 
+def test_mirrored_old_outputs_are_the_rollout_policy_at_the_mirrored_sample():
+    """Element g of `old_group_outputs` is π_old(g·a | g·s), V_old(g·s) of a plain MLP (not
+    a copy of the identity's numbers, which differ for it); element e keeps the rollout's."""
+    plain, aug = _trainers("mlp")
+    st = plain.init_seeds(0, 1)
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
+    obs = jax.random.normal(k1, (5, 6))
+    cobs = jnp.concatenate([obs, jax.random.uniform(k2, (5, 2))], -1)
+    act = jax.random.normal(k3, (5, 2))
+    policy, value = plain.policy_fn(st.obs_stats), plain.value_fn(st.critic_stats)
+    mean, log_std, logp, v = old_outputs(st.params, policy, value, obs, cobs, act)
+    flat = Batch(obs, cobs, act, logp, v, mean, log_std, jnp.zeros(5), jnp.zeros(5))
+    both = aug.old_group_outputs(st.params, policy, value, flat)
+    sym = aug.symmetry
+    m_mean, _, m_logp, m_v = old_outputs(st.params, policy, value, sym.obs(obs),
+                                         sym.critic_obs(cobs), sym.action(act))
+    np.testing.assert_array_equal(both.old_log_prob[0], logp)
+    np.testing.assert_allclose(both.old_log_prob[1], m_logp, rtol=1e-6)
+    np.testing.assert_allclose(both.old_value[1], m_v, rtol=1e-6)
+    np.testing.assert_allclose(both.old_mean[1], m_mean, rtol=1e-6)
+    assert float(jnp.abs(both.old_log_prob[1] - logp).max()) > 1e-3
+
+
 def test_seeds_are_independent_and_vmapped():
     env = make("probe", num_envs=TINY.num_envs)
     tr = Trainer(env, TINY, "ppo")

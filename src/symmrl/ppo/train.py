@@ -128,13 +128,15 @@ class Trainer:
         identity's values instead (as the reference does) would be exact only for an
         already equivariant policy (tied std included) and invariant critic.
         """
-        obs_g, cobs_g, act_g = mirror_inputs(self.group, flat.obs, flat.critic_obs, flat.action)
+        # only g ≠ e is evaluated: element 0 of the group is the identity (GroupArrays)
+        others = jax.tree.map(lambda x: x[1:], self.group)
+        obs_g, cobs_g, act_g = mirror_inputs(others, flat.obs, flat.critic_obs, flat.action)
         mean, log_std, logp, v = jax.vmap(
             lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
-        first = lambda g, x: g.at[0].set(x)
+        first = lambda x, g: jnp.concatenate([x[None], g])
         return flat._replace(
-            old_mean=first(mean, flat.old_mean), old_log_std=first(log_std, flat.old_log_std),
-            old_log_prob=first(logp, flat.old_log_prob), old_value=first(v, flat.old_value),
+            old_mean=first(flat.old_mean, mean), old_log_std=first(flat.old_log_std, log_std),
+            old_log_prob=first(flat.old_log_prob, logp), old_value=first(flat.old_value, v),
         )
 
     def minibatch_loss(self, params, policy, value, mb: Batch):
