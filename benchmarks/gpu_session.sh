@@ -55,7 +55,10 @@ stage env_triton 70 env XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s.
 # --updates 10 = the training's --updates-per-call: its programs land in the compile
 # cache, and the training stage (same machine) loads them instead of compiling.
-stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 --reps 3
+# --breakdown also times each variant's rollouts alone (~25 s more per variant): acting vs
+# learning in the update's cost
+stage train_throughput 400 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 --reps 3 \
+  --breakdown
 per=$(( ($(left) - 20) / 3 ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"

@@ -26,6 +26,7 @@ from symmrl import compile_cache
 from symmrl.envs import make
 from symmrl.ppo import parallel
 from symmrl.ppo.config import PPOConfig
+from symmrl.ppo.rollout import rollout
 from symmrl.ppo.train import Trainer
 from symmrl.train import parse_overrides
 
@@ -75,6 +76,28 @@ def bench_variant(env, cfg: PPOConfig, variant: str, updates: int,
     return time_updates(run, state, cfg.batch_size * updates, reps)
 
 
+def bench_rollout(env, cfg: PPOConfig, variant: str, updates: int, reps: int = 1) -> float:
+    """Steps/s of the variant's rollouts alone (env + actor sampling + critic values, as in
+    the update, without GAE or SGD): ``updates`` rollouts of T steps in one jitted scan."""
+    trainer = Trainer(env, cfg, variant)
+    st = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    policy, value = trainer.policy_fn(st.obs_stats), trainer.value_fn(st.critic_stats)
+
+    @jax.jit
+    def run(carry):
+        env_state, key = carry
+
+        def body(c, _):
+            s, k = c
+            k, sub = jax.random.split(k)
+            s, tr = rollout(env, policy, value, st.params, s, sub, cfg.num_steps)
+            return (s, k), tr.reward.mean()
+        return jax.lax.scan(body, (env_state, key), None, length=updates)
+
+    return time_updates(run, (st.env_state, jax.random.PRNGKey(2)), cfg.batch_size * updates,
+                        reps)[0]
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", default="stand_turn")
@@ -85,6 +108,10 @@ def main():
     p.add_argument("--reps", type=int, default=1, help="timed calls per variant (median)")
     p.add_argument("--override", nargs="+", default=[], metavar="KEY=VALUE",
                    help="task config overrides, as train's --env (e.g. solver_contacts=support)")
+    p.add_argument("--breakdown", action="store_true",
+                   help="also time each variant's rollouts alone: the update's cost split "
+                        "into acting (policy + values in the rollout) and learning "
+                        "(GAE, normaliser, SGD), in µs per env step")
     p.add_argument("--compile-cache", default=compile_cache.DEFAULT,
                    help="persistent compile cache directory ('' = off), as in train")
     args = p.parse_args()
@@ -107,14 +134,21 @@ def main():
     rows = []
     for v in args.variants:
         sps, comp = bench_variant(env, cfg, v, args.updates, args.reps)
-        rows.append((v, sps, comp))
-        print(f"{v}: {sps:,.0f} steps/s (compile {comp:.1f} s)", flush=True)
-    base = {v: s for v, s, _ in rows}.get("ppo", rows[0][1])
-    print("\n| variant | train steps/s | train / raw env | time / ppo time | compile s |")
-    print("|---|---|---|---|---|")
-    print(f"| raw env | {raw:,.0f} | 1.00 | | |")
-    for v, s, c in rows:
-        print(f"| {v} | {s:,.0f} | {s / raw:.2f} | {base / s:.2f} | {c:.1f} |")
+        roll = bench_rollout(env, cfg, v, args.updates, args.reps) if args.breakdown else None
+        rows.append((v, sps, comp, roll))
+        print(f"{v}: {sps:,.0f} steps/s (compile {comp:.1f} s)"
+              + (f"; rollouts alone {roll:,.0f} steps/s" if roll else ""), flush=True)
+    base = {r[0]: r[1] for r in rows}.get("ppo", rows[0][1])
+    us = lambda fast, slow: 1e6 * (1 / slow - 1 / fast)
+    extra = " update µs / env step | acting µs | learning µs |" if args.breakdown else ""
+    print("\n| variant | train steps/s | train / raw env | time / ppo time | compile s |" + extra)
+    print("|---|---|---|---|---|" + ("---|---|---|" if args.breakdown else ""))
+    print(f"| raw env | {raw:,.0f} | 1.00 | | |" + (" | | |" if args.breakdown else ""))
+    for v, s, c, roll in rows:
+        line = f"| {v} | {s:,.0f} | {s / raw:.2f} | {base / s:.2f} | {c:.1f} |"
+        if roll:
+            line += f" {us(raw, s):.3f} | {us(raw, roll):.3f} | {us(roll, s):.3f} |"
+        print(line)
 
 
 if __name__ == "__main__":
