@@ -170,3 +170,39 @@ def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, caps
 def test_time_limit_must_be_non_negative(capsys):
     assert train.main(["--task", "probe", "--time-limit", "-1"]) == 2
     assert "time_limit must be >= 0" in capsys.readouterr().err
+
+
+def test_diverged_parameters_stop_the_run_without_saving_them(tmp_path, capsys):
+    """Parameters poisoned with NaN from update 3 on: the run stops after the host call of
+    updates 3-4, names the seed, writes no policy, and the command exits with 1."""
+    import jax
+    import jax.numpy as jnp
+
+    cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
+    cfg, _ = train.parse_args(["--config", cfg_path, "--variant", "aug", "--total-steps",
+                               "256", "--out", str(tmp_path), "--name", "run", *TINY])
+    env, trainer = train.build(cfg)
+    update = trainer.update
+
+    def poisoned(state, key):
+        new, m = update(state, key)
+        nan = jnp.where(new.update >= 3, jnp.nan, 1.0)
+        return new.replace(params=jax.tree.map(lambda x: x * nan, new.params)), m
+
+    trainer.update = poisoned
+    with pytest.raises(train.TrainingDiverged, match=r"seed\(s\) \[13\] became non-finite "
+                       r"during updates 3-4"):
+        train.run(cfg, built=(env, trainer))
+    run = tmp_path / "run"
+    assert not os.path.exists(run / "policy")
+    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 4
+    np.testing.assert_array_equal(train.finite_seeds({"w": jnp.array([[1.0], [np.inf]])}, 2),
+                                  [True, False])
+
+
+def test_diverged_run_exits_with_1(monkeypatch, capsys):
+    def boom(*a, **k):
+        raise train.TrainingDiverged("the parameters of seed(s) [13] became non-finite")
+    monkeypatch.setattr(train, "run", boom)
+    assert train.main(["--task", "probe", *TINY]) == 1
+    assert "error: the parameters of seed(s) [13] became non-finite" in capsys.readouterr().err

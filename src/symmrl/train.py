@@ -12,7 +12,8 @@ flags. The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb
 (TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
 and, at the end, ``policy/`` (normaliser + actor parameters, dense export for eqic).
 ``--time-limit SECONDS``, SIGTERM or Ctrl-C stop at the next host call and still write
-the checkpoint and ``policy/``; ``--resume`` goes on from there.
+the checkpoint and ``policy/``; ``--resume`` goes on from there. Non-finite parameters
+stop the run at once (`TrainingDiverged`, exit code 1) and are not saved.
 
 This module is the Python outside: it builds the env and `Trainer`, then alternates
 jitted calls of ``updates_per_call`` PPO updates with logging and checkpoints.
@@ -180,6 +181,21 @@ class _StopFlag:
         self.old = {}
 
 
+class TrainingDiverged(RuntimeError):
+    """The parameters of a seed became non-finite; the run stopped without saving them."""
+
+
+def finite_seeds(params: Any, seeds: int) -> np.ndarray:
+    """``[seeds]`` bools: every parameter of that seed is finite (leaves ``[S, ...]`` when
+    ``seeds > 1``)."""
+    import jax
+    import jax.numpy as jnp
+
+    per_leaf = [jnp.isfinite(x).reshape(seeds, -1).all(1) if seeds > 1 else
+                jnp.isfinite(x).all()[None] for x in jax.tree.leaves(params)]
+    return np.asarray(jnp.stack(per_leaf).all(0))
+
+
 def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
     """What `symmrl.eval` needs to rebuild the actor."""
     return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
@@ -236,6 +252,16 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
                 runners[k] = parallel.sharded_runner(trainer, k, mesh, state, cfg.seeds)
             state, metrics = runners[k](state)
             log.log_updates(u, metrics)
+            ok = finite_seeds(state.params, cfg.seeds)
+            if not ok.all():
+                last = ckpt.latest_step()
+                msg = (f"the parameters of seed(s) {[cfg.seed + int(i) for i in np.flatnonzero(~ok)]} "
+                       f"became non-finite during updates {u + 1}-{u + k}; stopped without "
+                       f"saving them (metrics.csv holds the updates up to there). "
+                       + (f"The last checkpoint is update {last}." if last is not None else
+                          "No checkpoint was written before."))
+                log.write(f"error: {msg}")
+                raise TrainingDiverged(msg)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
                 ckpt.save(u, state)
@@ -273,7 +299,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {msg}", file=sys.stderr)
         return 2
-    run(cfg, resume, built)
+    try:
+        run(cfg, resume, built)
+    except TrainingDiverged as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -281,8 +311,10 @@ __all__ = [
     "PPOConfig",
     "TrainCLI",
     "TrainConfig",
+    "TrainingDiverged",
     "build",
     "check_task",
+    "finite_seeds",
     "load_yaml_config",
     "main",
     "parse_args",
