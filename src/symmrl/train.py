@@ -189,11 +189,10 @@ def finite_seeds(params: Any, seeds: int) -> np.ndarray:
     """``[seeds]`` bools: every parameter of that seed is finite (leaves ``[S, ...]`` when
     ``seeds > 1``)."""
     import jax
-    import jax.numpy as jnp
 
-    per_leaf = [jnp.isfinite(x).reshape(seeds, -1).all(1) if seeds > 1 else
-                jnp.isfinite(x).all()[None] for x in jax.tree.leaves(params)]
-    return np.asarray(jnp.stack(per_leaf).all(0))
+    from symmrl.envs.wrappers import all_finite
+
+    return np.asarray(jax.vmap(all_finite)(params) if seeds > 1 else all_finite(params)[None])
 
 
 def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:

@@ -61,7 +61,8 @@ def replicated_mean(x: jax.Array) -> jax.Array:
     return jnp.broadcast_to(jnp.mean(x, axis=0), x.shape).astype(x.dtype)
 
 
-def _all_finite(tree: Any) -> jax.Array:
+def all_finite(tree: Any) -> jax.Array:
+    """Scalar: every float leaf of ``tree`` is finite (integer leaves are skipped)."""
     leaves = [x for x in jax.tree.leaves(tree) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.inexact)]
     ok = jnp.array(True)
     for x in leaves:
@@ -144,7 +145,7 @@ class NanGuard(Wrapper):
         s = self.env.step(state, action)
         d = s.data
         phys = (d.qpos, d.qvel) if hasattr(d, "qpos") and hasattr(d, "qvel") else d
-        ok = _all_finite((phys, s.obs, s.critic_obs, s.reward))
+        ok = all_finite((phys, s.obs, s.critic_obs, s.reward))
         zero = lambda x: jnp.where(ok, x, jnp.zeros_like(x))
         metrics = {k: zero(v) for k, v in s.metrics.items()}
         metrics["nan_resets"] = (~ok).astype(jnp.float32)  # not weak-typed (no retrace)
