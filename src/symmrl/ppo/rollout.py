@@ -4,6 +4,12 @@ The record of each step is a `Transition` with ``[T, B, ...]`` leaves. Besides t
 sampled action, its log-prob and V(s), it stores V of the observation that follows the
 step in the same episode, ``V(info["final_critic_obs"])``, so GAE can bootstrap
 truncated episodes correctly (see `symmrl.ppo.gae`).
+
+Only the actor runs inside the scan (it chooses the actions). The critic does not
+influence the trajectory, so both of its inputs, ``critic_obs`` and
+``final_critic_obs`` of every step, are collected and valued after the scan in one
+call on ``[2T, B]`` rows instead of 2T calls on ``[B]``: the same FLOPs in larger
+matmuls.
 """
 
 from __future__ import annotations
@@ -64,7 +70,7 @@ def rollout(
     Args:
       env: a `VecEnv` (leaves ``[B, ...]``).
       policy: ``(params, obs[B, O]) -> (mean[B, A], log_std[A])`` (normalisation inside).
-      value: ``(params, critic_obs[B, C]) -> [B]``.
+      value: ``(params, critic_obs[..., C]) -> [...]`` (called once, on ``[2T, B, C]``).
       params: network variables.
       env_state: the batched env state.
       key: PRNG key.
@@ -80,20 +86,21 @@ def rollout(
         log_std = jnp.broadcast_to(log_std, mean.shape)
         action = mean if deterministic else distribution.sample(k, mean, log_std)
         log_p = distribution.log_prob(mean, log_std, action)
-        v = value(params, s.critic_obs)
         nxt = env.step(s, action)
-        next_v = value(params, nxt.info["final_critic_obs"])
         tr = Transition(
             obs=s.obs, critic_obs=s.critic_obs, action=action, log_prob=log_p, mean=mean,
-            log_std=log_std, value=v, next_value=next_v, reward=nxt.reward,
+            log_std=log_std, value=(), next_value=(), reward=nxt.reward,
             terminated=nxt.terminated, truncated=nxt.truncated,
             episode_return=nxt.info["episode_return"],
             episode_length=nxt.info["episode_length"].astype(jnp.float32),
             metrics=dict(nxt.metrics),
         )
-        return nxt, tr
+        return nxt, (tr, nxt.info["final_critic_obs"])
 
-    return jax.lax.scan(step, env_state, jax.random.split(key, num_steps))
+    env_state, (tr, final_cobs) = jax.lax.scan(step, env_state,
+                                               jax.random.split(key, num_steps))
+    v = value(params, jnp.concatenate([tr.critic_obs, final_cobs]))
+    return env_state, tr._replace(value=v[:num_steps], next_value=v[num_steps:])
 
 
 def episode_stats(tr: Transition) -> dict[str, jax.Array]:
