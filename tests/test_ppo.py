@@ -42,9 +42,8 @@ def _loss_and_grad(nets):
     mean, log_std, logp, v = old_outputs(old_params, policy, value, obs, cobs, act)
     flat = Batch(obs, cobs, act, logp, v, mean, log_std,
                  advantage=jax.random.normal(k2, (n,)), returns=jax.random.normal(k3, (n,)))
-    one = flat._replace(old_log_prob=logp[None], old_value=v[None], old_mean=mean[None],
-                        old_log_std=log_std[None])
-    both = aug.old_group_outputs(old_params, policy, value, flat)
+    one = plain.group_batch(old_params, policy, value, flat)
+    both = aug.group_batch(old_params, policy, value, flat)
     f_plain = jax.jit(jax.value_and_grad(lambda p: plain.minibatch_loss(p, policy, value, one)[0]))
     f_aug = jax.jit(jax.value_and_grad(lambda p: aug.minibatch_loss(p, policy, value, both)[0]))
     return f_plain(st.params), f_aug(st.params)
@@ -66,8 +65,9 @@ def test_augmentation_changes_loss_and_gradient_of_plain_mlps():
 
 
 def test_mirrored_old_outputs_are_the_rollout_policy_at_the_mirrored_sample():
-    """Element g of `old_group_outputs` is π_old(g·a | g·s), V_old(g·s) of a plain MLP (not
-    a copy of the identity's numbers, which differ for it); element e keeps the rollout's."""
+    """Element g of `group_batch` holds g·s, g·a and π_old(g·a | g·s), V_old(g·s) of a plain
+    MLP (not a copy of the identity's numbers, which differ for it); element e keeps the
+    rollout's."""
     plain, aug = _trainers("mlp")
     st = plain.init_seeds(0, 1)
     k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
@@ -77,8 +77,13 @@ def test_mirrored_old_outputs_are_the_rollout_policy_at_the_mirrored_sample():
     policy, value = plain.policy_fn(st.obs_stats), plain.value_fn(st.critic_stats)
     mean, log_std, logp, v = old_outputs(st.params, policy, value, obs, cobs, act)
     flat = Batch(obs, cobs, act, logp, v, mean, log_std, jnp.zeros(5), jnp.zeros(5))
-    both = aug.old_group_outputs(st.params, policy, value, flat)
+    both = aug.group_batch(st.params, policy, value, flat)
     sym = aug.symmetry
+    assert both.obs.shape == (2, 5, 6) and both.advantage.shape == (5,)
+    np.testing.assert_array_equal(both.obs[0], obs)
+    np.testing.assert_array_equal(both.obs[1], sym.obs(obs))
+    np.testing.assert_array_equal(both.critic_obs[1], sym.critic_obs(cobs))
+    np.testing.assert_array_equal(both.action[1], sym.action(act))
     m_mean, _, m_logp, m_v = old_outputs(st.params, policy, value, sym.obs(obs),
                                          sym.critic_obs(cobs), sym.action(act))
     np.testing.assert_array_equal(both.old_log_prob[0], logp)
@@ -135,3 +140,56 @@ def test_random_episode_start_spreads_the_time_limit_counters():
     assert (steps_off == 0).all()
     assert steps_on.min() >= 0 and steps_on.max() < env.episode_length
     assert len(np.unique(steps_on)) > 10
+
+
+def test_rollout_values_are_the_critic_at_each_step_and_its_final_observation():
+    """Values are computed after the scan: V(critic_obs_t) and V(final_critic_obs_t),
+    the latter differing from V(critic_obs_{t+1}) exactly where an episode ended."""
+    from symmrl.ppo.rollout import rollout
+
+    env = make("probe", num_envs=TINY.num_envs)
+    tr_ = Trainer(env, TINY, "ppo")
+    st = tr_.init_seeds(0, 1)
+    policy, value = tr_.policy_fn(st.obs_stats), tr_.value_fn(st.critic_stats)
+    steps = 60  # probe episodes are 50 steps: some end inside the rollout
+    _, tr = jax.jit(lambda s, k: rollout(env, policy, value, st.params, s, k, steps))(
+        st.env_state, jax.random.PRNGKey(1))
+    finals, s, step = [], st.env_state, jax.jit(env.step)  # replay the rollout's actions
+    for a in tr.action:
+        s = step(s, a)
+        finals.append(s.info["final_critic_obs"])
+    final = jnp.stack(finals)
+    np.testing.assert_allclose(tr.value, jax.vmap(lambda c: value(st.params, c))(tr.critic_obs),
+                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(tr.next_value, jax.vmap(lambda c: value(st.params, c))(final),
+                               rtol=1e-5, atol=1e-6)
+    done = np.asarray(jnp.maximum(tr.terminated, tr.truncated))[:-1] > 0
+    assert done.any() and (~done).any()
+    inside = np.asarray(tr.next_value[:-1])[~done]
+    np.testing.assert_allclose(inside, np.asarray(tr.value[1:])[~done], rtol=1e-5, atol=1e-6)
+    assert np.abs(np.asarray(tr.next_value[:-1])[done] - np.asarray(tr.value[1:])[done]).max() > 1e-4
+
+
+def test_minibatches_split_one_shuffle_consistently_across_group_images():
+    plain, aug = _trainers("mlp")
+    n = TINY.batch_size
+    flat = Batch(*(jnp.arange(n, dtype=jnp.float32).reshape(n, *([1] * k)) * jnp.ones(shape)
+                   for k, shape in ((1, (6,)), (1, (8,)), (1, (2,)), (0, ()), (0, ()),
+                                    (1, (2,)), (1, (2,)), (0, ()), (0, ()))))
+    groups = flat._replace(**{f: jnp.stack([getattr(flat, f), -getattr(flat, f)])
+                              for f in ("obs", "critic_obs", "action", "old_log_prob",
+                                        "old_value", "old_mean", "old_log_std")})
+    perm = jax.random.permutation(jax.random.PRNGKey(4), n)
+    mbs = aug.minibatches(groups, perm)
+    m = TINY.num_minibatches
+    assert mbs.obs.shape == (m, 2, n // m, 6) and mbs.advantage.shape == (m, n // m)
+    ids = np.asarray(mbs.advantage)
+    np.testing.assert_array_equal(ids.reshape(-1), np.asarray(perm))  # every sample once
+    for f in Batch._fields:  # every leaf of a sample is that sample's, in every image
+        x = np.asarray(getattr(mbs, f))
+        if f in ("advantage", "returns"):
+            np.testing.assert_array_equal(x, ids)
+            continue
+        x = x.reshape(*x.shape[:3], -1)
+        np.testing.assert_array_equal(x[:, 0], np.broadcast_to(ids[..., None], x[:, 0].shape))
+        np.testing.assert_array_equal(x[:, 1], -x[:, 0])

@@ -6,9 +6,10 @@ and exposes pure functions of the `TrainState`:
 * `Trainer.init(key) -> TrainState`;
 * `Trainer.update(state, key) -> (state, metrics)`: rollout of T steps over N envs, GAE,
   advantage normalisation over the whole buffer, then ``num_epochs`` × ``num_minibatches``
-  gradient steps; for the ``aug`` variant every minibatch is expanded to all its group
-  images (a ``vmap`` over group elements, see `symmrl.ppo.losses`); finally the
-  normalisers absorb the rollout's observations;
+  gradient steps; for the ``aug`` variant every minibatch holds all its group images
+  (mirrored once per update in `Trainer.group_batch`) and the loss is a ``vmap`` over
+  group elements (see `symmrl.ppo.losses`); finally the normalisers absorb the
+  rollout's observations;
 * `Trainer.runner(k, seeds)`: a jitted, buffer-donating `lax.scan` of ``k`` updates, vmapped
   over seeds when ``seeds > 1``.
 
@@ -120,14 +121,24 @@ class Trainer:
 
     # ------------------------------------------------------------------ update
 
-    def old_group_outputs(self, params, policy, value, flat: Batch) -> Batch:
-        """``[|G|, N, ...]`` old outputs at every group image of the samples.
+    def group_batch(self, params, policy, value, flat: Batch) -> Batch:
+        """The update's samples with a leading group axis on inputs and old outputs.
 
-        Element 0 (the identity) keeps the rollout's own numbers; for g ≠ e the rollout
-        parameters are evaluated at (g·s, g·a): π_old(g·a | g·s), V_old(g·s). Copying the
-        identity's values instead (as the reference does) would be exact only for an
-        already equivariant policy (tied std included) and invariant critic.
+        ``obs, critic_obs, action`` and ``old_*`` become ``[|G'|, N, ...]``; advantages
+        and returns stay ``[N]`` (invariant, shared by all images). Without augmentation
+        ``|G'| = 1``. With it, ``|G'| = |G|``: element g holds the mirrored inputs g·s, g·a
+        (computed here once per update, not per minibatch and epoch) and the rollout
+        parameters' outputs there, π_old(g·a | g·s) and V_old(g·s); element 0 (the
+        identity) keeps the rollout's own numbers. Copying the identity's values instead
+        (as the reference does) would be exact only for an already equivariant policy
+        (tied std included) and invariant critic.
         """
+        if not self.spec.augment:
+            one = lambda x: x[None]
+            return flat._replace(
+                obs=one(flat.obs), critic_obs=one(flat.critic_obs), action=one(flat.action),
+                old_mean=one(flat.old_mean), old_log_std=one(flat.old_log_std),
+                old_log_prob=one(flat.old_log_prob), old_value=one(flat.old_value))
         # only g ≠ e is evaluated: element 0 of the group is the identity (GroupArrays)
         others = jax.tree.map(lambda x: x[1:], self.group)
         obs_g, cobs_g, act_g = mirror_inputs(others, flat.obs, flat.critic_obs, flat.action)
@@ -135,25 +146,28 @@ class Trainer:
             lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
         first = lambda x, g: jnp.concatenate([x[None], g])
         return flat._replace(
+            obs=first(flat.obs, obs_g), critic_obs=first(flat.critic_obs, cobs_g),
+            action=first(flat.action, act_g),
             old_mean=first(flat.old_mean, mean), old_log_std=first(flat.old_log_std, log_std),
             old_log_prob=first(flat.old_log_prob, logp), old_value=first(flat.old_value, v),
         )
 
     def minibatch_loss(self, params, policy, value, mb: Batch):
-        """The loss of one minibatch whose old outputs are ``[|G'|, n, ...]``.
-
-        ``|G'| = |G|`` when augmenting (inputs are mirrored here, per element), else 1.
-        Advantages and returns are ``[n]``, shared by all images.
-        """
-        if self.spec.augment:
-            obs, cobs, act = mirror_inputs(self.group, mb.obs, mb.critic_obs, mb.action)
-        else:
-            obs, cobs, act = mb.obs[None], mb.critic_obs[None], mb.action[None]
-        n_g = obs.shape[0]
+        """The loss of one minibatch of `group_batch` layout, averaged over its images."""
+        n_g = mb.obs.shape[0]
         share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))
-        batches = mb._replace(obs=obs, critic_obs=cobs, action=act,
-                              advantage=share(mb.advantage), returns=share(mb.returns))
+        batches = mb._replace(advantage=share(mb.advantage), returns=share(mb.returns))
         return augmented_loss(params, batches, policy, value, self.coefs)
+
+    def minibatches(self, groups: Batch, perm: jax.Array) -> Batch:
+        """``groups`` shuffled by ``perm [N]`` and split: leaves ``[M, ...]`` (one gather
+        per leaf; each SGD step then reads a contiguous slice)."""
+        m = self.cfg.num_minibatches
+        idx = perm.reshape(m, -1)
+        per_sample = lambda x: x[idx]
+        per_group = lambda x: jnp.moveaxis(x[:, idx], 1, 0)
+        return Batch(*(per_sample(x) if name in ("advantage", "returns") else per_group(x)
+                       for name, x in zip(Batch._fields, groups, strict=True)))
 
     def _flatten(self, tr: Transition, adv, ret) -> Batch:
         n = self.cfg.batch_size
@@ -183,35 +197,21 @@ class Trainer:
         adv, ret = gae(tr.reward, tr.value, tr.next_value, tr.terminated, tr.truncated,
                        cfg.gamma, cfg.gae_lambda)
         flat = self._flatten(tr, normalize_advantages(adv), ret)
-        if self.spec.augment:
-            flat = self.old_group_outputs(state.params, policy, value, flat)
-        else:
-            flat = flat._replace(old_mean=flat.old_mean[None], old_log_std=flat.old_log_std[None],
-                                 old_log_prob=flat.old_log_prob[None],
-                                 old_value=flat.old_value[None])
+        groups = self.group_batch(state.params, policy, value, flat)
 
-        n, m = cfg.batch_size, cfg.num_minibatches
-        if cfg.permutation == "update":  # one shuffle shared by all epochs (reference)
-            perms = jnp.broadcast_to(jax.random.permutation(k_perm, n), (cfg.num_epochs, n))
-        else:
-            perms = jax.vmap(lambda k: jax.random.permutation(k, n))(
-                jax.random.split(k_perm, cfg.num_epochs))
-        idx = perms.reshape(cfg.num_epochs * m, n // m)
-
-        def take(i):
-            per_sample = lambda x: x[i]
-            per_group = lambda x: x[:, i]
-            return flat._replace(
-                obs=per_sample(flat.obs), critic_obs=per_sample(flat.critic_obs),
-                action=per_sample(flat.action), advantage=per_sample(flat.advantage),
-                returns=per_sample(flat.returns), old_log_prob=per_group(flat.old_log_prob),
-                old_value=per_group(flat.old_value), old_mean=per_group(flat.old_mean),
-                old_log_std=per_group(flat.old_log_std))
-
+        n, e = cfg.batch_size, cfg.num_epochs
         step = functools.partial(self._sgd_step, policy, value)
-        (params, opt_state, lr), aux = jax.lax.scan(
-            lambda c, i: step(c, take(i)), (state.params, state.opt_state, state.learning_rate),
-            idx)
+        sgd = lambda c, mbs: jax.lax.scan(step, c, mbs)
+        carry = (state.params, state.opt_state, state.learning_rate)
+        if cfg.permutation == "update":  # one shuffle shared by all epochs (reference)
+            mbs = self.minibatches(groups, jax.random.permutation(k_perm, n))
+            carry, aux = jax.lax.scan(lambda c, _: sgd(c, mbs), carry, None, length=e)
+        else:  # a fresh shuffle per epoch
+            perms = jax.vmap(lambda k: jax.random.permutation(k, n))(
+                jax.random.split(k_perm, e))
+            carry, aux = jax.lax.scan(lambda c, p: sgd(c, self.minibatches(groups, p)),
+                                      carry, perms)
+        params, opt_state, lr = carry
 
         n_obs = tr.obs.reshape(n, -1)
         n_cobs = tr.critic_obs.reshape(n, -1)
