@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Every GPU figure of the project in one device call that ends within BUDGET seconds
 # (default 570): nets, env throughput, training throughput, then stand_turn training of
-# ppo / aug / eqic sharing what time is left. Each stage writes $OUT/<stage>.txt as it
+# ppo / aug / eqic (or VARIANTS) sharing what time is left. Each stage writes $OUT/<stage>.txt as it
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support), "env_ls"
-# (line-search steps), "env_cg" (CG solver) and "env_triton"
+# (line-search steps), "env_cg" (CG solver), "train_breakdown" (train_throughput with
+# acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
 # 2e9, i.e. time-limited): the same step budget for every variant. Training runs
@@ -55,14 +56,16 @@ stage env_triton 70 env XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_triton_gemm_any=true
 # ~75 s compile per variant on an H100 (2026-12-13): raw env + 3 variants need ~330 s.
 # --updates 10 = the training's --updates-per-call: its programs land in the compile
 # cache, and the training stage (same machine) loads them instead of compiling.
+stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 --reps 3
 # --breakdown also times each variant's rollouts alone (~25 s more per variant): acting vs
-# learning in the update's cost
-stage train_throughput 400 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 --reps 3 \
-  --breakdown
-per=$(( ($(left) - 20) / 3 ))
+# learning in the update's cost (H100, 22:13 UTC: acting <= 0.005 of 0.25-0.45 µs/step)
+stage train_breakdown 400 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 \
+  --reps 3 --breakdown
+read -ra variants <<< "${VARIANTS:-ppo aug eqic}"
+per=$(( ($(left) - 20) / ${#variants[@]} ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
-  RUNS=${RUNS:-/tmp/runs_gpu} TRAIN_ENV=${TRAIN_ENV:-} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
+  RUNS=${RUNS:-/tmp/runs_gpu} VARIANTS="${variants[*]}" TRAIN_ENV=${TRAIN_ENV:-} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
     "${TOTAL_STEPS:-2000000000}" --updates-per-call 10
 elif want train; then
   echo "skip training: ${per}s per variant left"

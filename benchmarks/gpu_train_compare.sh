@@ -8,13 +8,14 @@
 # continued with --resume, so a second device call on a still-warm machine (RUNS outside
 # the carried tree, e.g. /tmp/runs_gpu) extends the first call's runs. TRAIN_ENV
 # ("KEY=VALUE ..."): task overrides for new runs (train --env); resumed runs keep theirs.
+# VARIANTS (default "ppo aug eqic"): which variants, in order.
 # Results: $OUT/runs.tgz (or ./runs.tgz), and the runs' stdout in $OUT/train_*.log.
 set -u
 task=${1:-stand_turn}; steps=${2:-50000000}; shift 2 || true
 out=${OUT:-.}
 runs=${RUNS:-runs_gpu}
 mkdir -p "$runs"
-for v in ppo aug eqic; do
+for v in ${VARIANTS:-ppo aug eqic}; do
   dir="$runs/$task-$v"
   if [ -f "$dir/config.yaml" ]; then
     args=(--resume "$dir")
