@@ -4,8 +4,8 @@ Pure functions of parameters and a `Batch`; the networks enter as two callables
 ``policy(params, obs) -> (mean, log_std)`` and ``value(params, critic_obs) -> value``
 (observation normalisation included), so the losses never know which variant they train.
 
-Augmentation (variant ``aug``): a minibatch is expanded to one copy per group element,
-``g·s``, ``g·a`` (`mirror_inputs`), and the loss is the mean over the copies
+Augmentation (variant ``aug``): a minibatch holds one copy per group element, ``g·s``,
+``g·a`` (`mirror_inputs`, applied once per update), and the loss is the mean over the copies
 (`augmented_loss`, a ``vmap`` over the group axis). Advantages and returns are invariant
 and shared by all copies. The old log-probs and values of the mirrored copies are those
 of the *rollout* policy at the mirrored samples, π_old(g·a | g·s) and V_old(g·s)
