@@ -16,6 +16,7 @@ ppo:
   desired_kl: 0.005
   clip_eps: 0.2
   dual_clip: 3.0            # not in the reference (docs/deviations.md, PPO): keeps aug finite
+  aug_weight_max: 1.0       # not in the reference: mirrored samples weighted by pi_old(g.a|g.s)/pi_old(a|s), <= 1
   gamma: 0.99
   gae_lambda: 0.95
   value_coef: 1.0

@@ -186,6 +186,9 @@ def test_minibatches_split_one_shuffle_consistently_across_group_images():
     ids = np.asarray(mbs.advantage)
     np.testing.assert_array_equal(ids.reshape(-1), np.asarray(perm))  # every sample once
     for f in Batch._fields:  # every leaf of a sample is that sample's, in every image
+        if getattr(groups, f) is None:
+            assert getattr(mbs, f) is None
+            continue
         x = np.asarray(getattr(mbs, f))
         if f in ("advantage", "returns"):
             np.testing.assert_array_equal(x, ids)

@@ -73,6 +73,11 @@ class PPOConfig:
     """Dual-clip PPO: a sample with advantage A < 0 adds at most dual_clip*|A| to the
     surrogate (null: off, as the reference). Keeps aug stable: its mirrored samples can have
     huge ratios pi(g.a|g.s) / pi_old(g.a|g.s)."""
+    aug_weight_max: float | None = 1.0
+    """aug only: each mirrored sample's surrogate is weighted by its behaviour correction
+    pi_old(g.a|g.s) / pi_old(a|s), truncated at this (decoupled PPO; null: weight 1). An
+    asymmetric policy puts g.a far in the tail of pi_old(.|g.s); unweighted, those
+    samples dominate the gradient."""
     gamma: float = 0.99
     """Discount factor."""
     gae_lambda: float = 0.95
@@ -115,6 +120,9 @@ class PPOConfig:
                      "obs_clip", "adam_eps"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.aug_weight_max is not None and not self.aug_weight_max > 0.0:
+            raise ValueError(f"aug_weight_max must be > 0 or null (off), got "
+                             f"{self.aug_weight_max!r}")
         if self.dual_clip is not None and not self.dual_clip > 1.0:
             raise ValueError(f"dual_clip must be > 1 or null (off), got {self.dual_clip!r}")
         for name in ("clip_eps", "value_coef", "entropy_coef"):

@@ -41,6 +41,9 @@ class Batch(NamedTuple):
       old_log_std: ``[N, A]`` log std of π_old (broadcast).
       advantage: ``[N]`` normalised advantages.
       returns: ``[N]`` value targets.
+      weight: ``[N]`` weight of each sample's surrogate term, or None (all 1). For a
+        mirrored copy of ``aug`` it is the behaviour correction π_old(g·a|g·s) /
+        π_old(a|s), truncated (`behavior_weight`).
     """
 
     obs: jax.Array
@@ -52,6 +55,7 @@ class Batch(NamedTuple):
     old_log_std: jax.Array
     advantage: jax.Array
     returns: jax.Array
+    weight: jax.Array | None = None
 
 
 class LossCoefs(NamedTuple):
@@ -103,6 +107,8 @@ def ppo_loss(
     if coefs.dual_clip is not None:
         per_sample = jnp.where(adv < 0, jnp.minimum(per_sample, -coefs.dual_clip * adv),
                                per_sample)
+    if batch.weight is not None:
+        per_sample = per_sample * jax.lax.stop_gradient(batch.weight)
     surrogate = jnp.mean(per_sample)
 
     v = value(params, batch.critic_obs)
@@ -185,6 +191,22 @@ def old_outputs(
     mean, log_std = policy(params, obs)
     log_std = jnp.broadcast_to(log_std, mean.shape)
     return mean, log_std, distribution.log_prob(mean, log_std, action), value(params, critic_obs)
+
+
+def behavior_weight(old_log_prob_g: jax.Array, old_log_prob_e: jax.Array,
+                    max_weight: float | None) -> jax.Array:
+    """The importance weight of a mirrored sample (g·s, g·a), ``[N]``.
+
+    The sample was drawn as a ~ π_old(·|s), then mirrored, so its behaviour density at g·s
+    is π_old(a|s), while PPO's ratio is taken against the proximal policy π_old(·|g·s).
+    Decoupled PPO (Hilton et al. 2021) weights such a term by π_old(g·a|g·s) / π_old(a|s),
+    here truncated at ``max_weight`` (``None``: weight 1, the proximal ratio alone). It is
+    exactly 1 for an equivariant old policy with tied std.
+    """
+    if max_weight is None:
+        return jnp.ones_like(old_log_prob_g)
+    log_w = old_log_prob_g - old_log_prob_e
+    return jnp.exp(jnp.minimum(log_w, jnp.log(max_weight)))
 
 
 def adapt_learning_rate(lr: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:

@@ -37,6 +37,7 @@ from symmrl.ppo.losses import (
     LossCoefs,
     adapt_learning_rate,
     augmented_loss,
+    behavior_weight,
     mirror_inputs,
     old_outputs,
 )
@@ -131,23 +132,27 @@ class Trainer:
         parameters' outputs there, π_old(g·a | g·s) and V_old(g·s); element 0 (the
         identity) keeps the rollout's own numbers. Copying the identity's values instead
         (as the reference does) would be exact only for an already equivariant policy
-        (tied std included) and invariant critic.
+        (tied std included) and invariant critic. ``weight`` is 1 for the identity and the
+        truncated behaviour correction π_old(g·a|g·s) / π_old(a|s) for g
+        (`PPOConfig.aug_weight_max`, `losses.behavior_weight`).
         """
         if not self.spec.augment:
             one = lambda x: x[None]
             return flat._replace(
                 obs=one(flat.obs), critic_obs=one(flat.critic_obs), action=one(flat.action),
                 old_mean=one(flat.old_mean), old_log_std=one(flat.old_log_std),
-                old_log_prob=one(flat.old_log_prob), old_value=one(flat.old_value))
+                old_log_prob=one(flat.old_log_prob), old_value=one(flat.old_value),
+                weight=jnp.ones((1, *flat.advantage.shape), flat.advantage.dtype))
         # only g ≠ e is evaluated: element 0 of the group is the identity (GroupArrays)
         others = jax.tree.map(lambda x: x[1:], self.group)
         obs_g, cobs_g, act_g = mirror_inputs(others, flat.obs, flat.critic_obs, flat.action)
         mean, log_std, logp, v = jax.vmap(
             lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
         first = lambda x, g: jnp.concatenate([x[None], g])
+        w = behavior_weight(logp, flat.old_log_prob[None], self.cfg.aug_weight_max)
         return flat._replace(
             obs=first(flat.obs, obs_g), critic_obs=first(flat.critic_obs, cobs_g),
-            action=first(flat.action, act_g),
+            action=first(flat.action, act_g), weight=first(jnp.ones_like(flat.advantage), w),
             old_mean=first(flat.old_mean, mean), old_log_std=first(flat.old_log_std, log_std),
             old_log_prob=first(flat.old_log_prob, logp), old_value=first(flat.old_value, v),
         )
@@ -166,8 +171,8 @@ class Trainer:
         idx = perm.reshape(m, -1)
         per_sample = lambda x: x[idx]
         per_group = lambda x: jnp.moveaxis(x[:, idx], 1, 0)
-        return Batch(*(per_sample(x) if name in ("advantage", "returns") else per_group(x)
-                       for name, x in zip(Batch._fields, groups, strict=True)))
+        return Batch(*(x if x is None else per_sample(x) if name in ("advantage", "returns")
+                       else per_group(x) for name, x in zip(Batch._fields, groups, strict=True)))
 
     def _flatten(self, tr: Transition, adv, ret) -> Batch:
         n = self.cfg.batch_size
