@@ -12,6 +12,7 @@ from symmrl.ppo.losses import (
     LossCoefs,
     adapt_learning_rate,
     augmented_loss,
+    behavior_weight,
     mirror_inputs,
     ppo_loss,
 )
@@ -139,3 +140,44 @@ def test_huge_ratios_give_finite_loss_and_gradient():
                     lambda p: ppo_loss(p, b, policy, value, coefs)[0])(PARAMS)
                 assert np.isfinite(float(loss)), (adv, log_ratio, dual)
                 assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(g))
+
+
+def test_weighted_surrogate_hand_computed():
+    # per-sample terms -1.2 and 1.8 (test_loss_hand_computed), weights 0.5 and 0.25
+    b = _batch()._replace(weight=jnp.array([0.5, 0.25]))
+    _, aux = ppo_loss(PARAMS, b, policy, value, LossCoefs(0.2, 1.0, 0.01, True))
+    np.testing.assert_allclose(aux["loss/surrogate"], (-0.6 + 0.45) / 2, rtol=1e-6)
+    np.testing.assert_allclose(aux["loss/weight_mean"], 0.375, rtol=1e-6)
+    np.testing.assert_allclose(aux["loss/value"], 1.345, rtol=1e-6)  # value loss unweighted
+
+
+def test_behavior_weight_truncates_and_is_one_when_equal():
+    g, e = jnp.array([-9.0, 0.0, 2.0]), jnp.array([0.0, 0.0, 0.0])
+    np.testing.assert_allclose(behavior_weight(g, e, 1.0), [math.exp(-9.0), 1.0, 1.0],
+                               rtol=1e-6)
+    np.testing.assert_allclose(behavior_weight(g, e, 2.0), [math.exp(-9.0), 1.0, 2.0],
+                               rtol=1e-6)
+    np.testing.assert_array_equal(behavior_weight(g, e, None), [1.0, 1.0, 1.0])
+
+
+def test_self_normalised_surrogate_ignores_zero_weight_copies():
+    """Copy 2 has weight 0: normalised, the surrogate is copy 1's alone (the plain PPO
+    surrogate), while value loss and entropy still average over both copies."""
+    b = _batch()
+    other = b._replace(obs=-b.obs, critic_obs=-b.critic_obs, returns=b.returns + 1.0)
+    both = jax.tree.map(lambda x, y: jnp.stack([x, y]), b._replace(weight=jnp.ones(2)),
+                        other._replace(weight=jnp.zeros(2)))
+    norm = LossCoefs(0.2, 1.0, 0.01, True, None, True)
+    plain = LossCoefs(0.2, 1.0, 0.01, True, None, False)
+    loss_n, aux_n = augmented_loss(PARAMS, both, policy, value, norm)
+    loss_p, aux_p = augmented_loss(PARAMS, both, policy, value, plain)
+    surr_1 = ppo_loss(PARAMS, b, policy, value, plain)[1]["loss/surrogate"]
+    np.testing.assert_allclose(aux_n["loss/surrogate"], surr_1, rtol=1e-6)  # 0.3
+    np.testing.assert_allclose(aux_p["loss/surrogate"], surr_1 / 2, rtol=1e-6)  # diluted
+    np.testing.assert_allclose(aux_n["loss/value"], aux_p["loss/value"], rtol=1e-7)
+    np.testing.assert_allclose(loss_n - loss_p, surr_1 / 2, atol=2e-6)  # a difference of ~2
+    g = jax.grad(lambda p: augmented_loss(p, both, policy, value,
+                                          norm._replace(value_coef=0.0, entropy_coef=0.0))[0])
+    g1 = jax.grad(lambda p: ppo_loss(p, b, policy, value,
+                                     plain._replace(value_coef=0.0, entropy_coef=0.0))[0])
+    np.testing.assert_allclose(g(PARAMS)["w"], g1(PARAMS)["w"], rtol=1e-6)

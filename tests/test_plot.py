@@ -2,6 +2,7 @@
 
 import os
 
+import pytest
 import yaml
 
 from symmrl.plot import main, read_curve
@@ -42,3 +43,19 @@ def test_unknown_metric_is_an_error(tmp_path, capsys):
     assert main([_run(tmp_path, "a", "aug"), "--metric", "nope", "--out",
                  str(tmp_path / "x.png")]) == 2
     assert "no column 'nope'" in capsys.readouterr().err
+
+
+def test_labels_and_log_axes(tmp_path, capsys):
+    a, b = _run(tmp_path, "a", "aug"), _run(tmp_path, "b", "aug")
+    out = tmp_path / "l.png"
+    assert main([a, b, "--labels", "aug, weighted", "aug, plain", "--log", "episode/return",
+                 "--out", str(out)]) == 0
+    assert os.path.getsize(out) > 1000
+    with pytest.raises(SystemExit) as e:
+        main([a, b, "--labels", "only one", "--out", str(out)])
+    assert e.value.code == 2
+    assert "got 1 labels for 2 runs" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main([a, "--log", "loss/value", "--out", str(out)])
+    assert e.value.code == 2
+    assert "--log names metrics not plotted: loss/value" in capsys.readouterr().err

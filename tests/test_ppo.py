@@ -1,6 +1,7 @@
 """PPO update: augmentation is a no-op for exactly symmetric nets, seeds vmap, and every
 variant solves the probe task (symmrl.ppo.train)."""
 
+import dataclasses
 import time
 
 import jax
@@ -18,14 +19,14 @@ TINY = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=1,
                  actor_hidden=(8,), critic_hidden=(8,), learning_rate=1e-3)
 
 
-def _trainers(nets):
-    env = make("probe", num_envs=TINY.num_envs)
-    return (Trainer(env, TINY, VariantSpec(nets, False)),
-            Trainer(env, TINY, VariantSpec(nets, True)))
+def _trainers(nets, cfg=TINY):
+    env = make("probe", num_envs=cfg.num_envs)
+    return (Trainer(env, cfg, VariantSpec(nets, False)),
+            Trainer(env, cfg, VariantSpec(nets, True)))
 
 
-def _loss_and_grad(nets):
-    plain, aug = _trainers(nets)
+def _loss_and_grad(nets, cfg=TINY):
+    plain, aug = _trainers(nets, cfg)
     key = jax.random.PRNGKey(0)
     _, k2, k3, k4, k5 = jax.random.split(key, 5)
     st = plain.init_seeds(0, 1)
@@ -49,8 +50,10 @@ def _loss_and_grad(nets):
     return f_plain(st.params), f_aug(st.params)
 
 
-def test_augmentation_is_a_noop_for_equivariant_actor_and_invariant_critic():
-    (l0, g0), (l1, g1) = _loss_and_grad("equivariant")
+@pytest.mark.parametrize("norm", [False, True], ids=["weighted", "self-normalised"])
+def test_augmentation_is_a_noop_for_equivariant_actor_and_invariant_critic(norm):
+    cfg = dataclasses.replace(TINY, aug_weight_norm=norm)
+    (l0, g0), (l1, g1) = _loss_and_grad("equivariant", cfg)
     np.testing.assert_allclose(l1, l0, rtol=1e-5, atol=1e-6)
     for a, b in zip(jax.tree.leaves(g0), jax.tree.leaves(g1), strict=True):
         np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-6)

@@ -36,6 +36,7 @@ def test_help_lists_tasks_variants_and_options(capsys):
      "not divisible by num_minibatches"),
     (["--task", "probe", "--gamma", "1.5"], "gamma must lie in [0, 1]"),
     (["--task", "probe", "--dual-clip", "0.5"], "dual_clip must be > 1 or null (off)"),
+    (["--task", "probe", "--aug-weight-max", "0"], "aug_weight_max must be > 0 or null (off)"),
     (["--config", "nope.yaml"], "no such file"),
 ])
 def test_bad_values_are_clear_errors(argv, message, capsys):

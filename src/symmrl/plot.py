@@ -6,6 +6,8 @@ labelled by the run's variant from its ``config.yaml``.
 
   python -m symmrl.plot runs/stand_turn-* --metric episode/return --out docs/curves.png
   python -m symmrl.plot runs/stand_turn-* --metric episode/return episode/length --out c.png
+  python -m symmrl.plot runs/a runs/b --labels "aug, weighted" "aug, unweighted" \
+      --metric opt/grad_norm --log opt/grad_norm --out grad.png
 """
 
 from __future__ import annotations
@@ -61,8 +63,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--metric", nargs="+", default=["episode/return"],
                    help="metrics.csv column(s); several give one panel each")
     p.add_argument("--out", default="curves.png", help="output image (PNG/PDF/SVG)")
+    p.add_argument("--labels", nargs="+", default=None,
+                   help="one legend label per run (default: variant, task and seeds)")
+    p.add_argument("--log", nargs="+", default=[], metavar="METRIC",
+                   help="metrics drawn on a log y axis")
     p.add_argument("--title", default="")
     args = p.parse_args(argv)
+    if args.labels is not None and len(args.labels) != len(args.runs):
+        p.error(f"--labels: got {len(args.labels)} labels for {len(args.runs)} runs")
+    unknown = sorted(set(args.log) - set(args.metric))
+    if unknown:
+        p.error(f"--log names metrics not plotted: {', '.join(unknown)}; "
+                f"plotted: {', '.join(args.metric)}")
+    names = args.labels or [label(r) for r in args.runs]
 
     import matplotlib
 
@@ -75,16 +88,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
                              squeeze=False)
     for ax, metric in zip(axes.flat, args.metric, strict=False):
-        for run in args.runs:
+        for run, name in zip(args.runs, names, strict=True):
             try:
                 steps, mean, lo, hi = read_curve(run, metric)
             except (OSError, KeyError) as e:
                 print(f"error: {e}", file=sys.stderr)
                 return 2
-            (line,) = ax.plot(steps, mean, label=label(run))
+            (line,) = ax.plot(steps, mean, label=name)
             ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(metric)
+        if metric in args.log:
+            ax.set_yscale("log")
         ax.grid(alpha=0.3)
         ax.legend()
     for ax in list(axes.flat)[n:]:

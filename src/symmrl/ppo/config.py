@@ -78,6 +78,10 @@ class PPOConfig:
     pi_old(g.a|g.s) / pi_old(a|s), truncated at this (decoupled PPO; null: weight 1). An
     asymmetric policy puts g.a far in the tail of pi_old(.|g.s); unweighted, those
     samples dominate the gradient."""
+    aug_weight_norm: bool = False
+    """aug only: self-normalise the weighted surrogate over the minibatch's copies
+    (sum w*term / sum w). Off: mean over all copies, so discounted mirrored samples dilute
+    the policy gradient next to the entropy bonus (measured: half ppo's gradient norm)."""
     gamma: float = 0.99
     """Discount factor."""
     gae_lambda: float = 0.95

@@ -66,6 +66,7 @@ class LossCoefs(NamedTuple):
     entropy_coef: float = 0.01
     clip_value_loss: bool = True
     dual_clip: float | None = 3.0
+    normalize_weights: bool = False
 
 
 LOG_RATIO_MAX = 20.0
@@ -124,6 +125,8 @@ def ppo_loss(
     kl = jnp.mean(gaussian_kl(batch.old_mean, batch.old_log_std, mean, log_std_b))
     aux = {
         "loss/surrogate": surrogate,
+        "loss/weight_mean": (jnp.ones(()) if batch.weight is None
+                             else jnp.mean(batch.weight).astype(surrogate.dtype)),
         "loss/value": value_loss,
         "loss/entropy": ent,
         "loss/approx_kl": jax.lax.stop_gradient(kl),
@@ -140,10 +143,19 @@ def augmented_loss(
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """The PPO loss averaged over group copies: ``batches`` leaves are ``[|G|, N, ...]``.
 
-    With one copy (``|G| = 1``, the identity) this is exactly `ppo_loss`.
+    With one copy (``|G| = 1``, the identity) and no weights this is exactly `ppo_loss`.
+    With ``coefs.normalize_weights`` the surrogate is self-normalised over all copies,
+    Σ w·term / Σ w instead of Σ w·term / (|G|·N): samples the weights discount then no
+    longer shrink the policy gradient next to the entropy bonus and value loss.
     """
     losses, aux = jax.vmap(lambda b: ppo_loss(params, b, policy, value, coefs))(batches)
-    return losses.mean(), jax.tree.map(jnp.mean, aux)
+    aux = jax.tree.map(jnp.mean, aux)
+    loss = losses.mean()
+    if coefs.normalize_weights:
+        surrogate = aux["loss/surrogate"] / aux["loss/weight_mean"]
+        loss = loss + surrogate - aux["loss/surrogate"]
+        aux = {**aux, "loss/surrogate": surrogate}
+    return loss, aux
 
 
 class GroupArrays(NamedTuple):

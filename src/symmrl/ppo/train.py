@@ -71,7 +71,8 @@ class Trainer:
             optax.scale_by_adam(eps=cfg.adam_eps),
         )
         self.coefs = LossCoefs(cfg.clip_eps, cfg.value_coef, cfg.entropy_coef,
-                               cfg.clip_value_loss, cfg.dual_clip)
+                               cfg.clip_value_loss, cfg.dual_clip,
+                               cfg.aug_weight_norm and self.spec.augment)
 
     # ------------------------------------------------------------------ networks
 
@@ -227,6 +228,8 @@ class Trainer:
             update=state.update + 1,
         )
         metrics = {k: v.mean() for k, v in aux.items()}
+        if self.spec.augment:  # the mean behaviour weight of the mirrored samples
+            metrics["aug/mirror_weight"] = groups.weight[1:].mean()
         metrics.update(episode_stats(tr))
         metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()})
         metrics.update({
