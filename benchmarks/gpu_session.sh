@@ -11,7 +11,8 @@
 # acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
-# 2e9, i.e. time-limited): the same step budget for every variant. Training runs
+# 2e9, i.e. time-limited): the same step budget for every variant. TRAIN_FLAGS: extra
+# flags for symmrl.train (e.g. "--aug-weight-norm"). Training runs
 # live in RUNS (default /tmp/runs_gpu, outside the carried tree), so a second call with
 # STAGES=train on a still-warm machine continues them (--resume) instead of restarting.
 set -u
@@ -66,7 +67,7 @@ per=$(( ($(left) - 20) / ${#variants[@]} ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
   echo "== training, ${per}s per variant $(date -u +%H:%M:%S)"
   RUNS=${RUNS:-/tmp/runs_gpu} VARIANTS="${variants[*]}" TRAIN_ENV=${TRAIN_ENV:-} TIME_LIMIT=$per RUN_TIMEOUT=$((per + 15)) bash benchmarks/gpu_train_compare.sh stand_turn \
-    "${TOTAL_STEPS:-2000000000}" --updates-per-call 10
+    "${TOTAL_STEPS:-2000000000}" --updates-per-call 10 ${TRAIN_FLAGS:-}
 elif want train; then
   echo "skip training: ${per}s per variant left"
 fi
