@@ -7,8 +7,9 @@
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support), "env_ls"
-# (line-search steps), "env_cg" (CG solver), "train_breakdown" (train_throughput with
-# acting vs learning) and "env_triton"
+# (line-search steps), "env_cg" (CG solver), "env_armature" and
+# "train_throughput_armature" (rotor inertia with one Newton iteration), "train_breakdown"
+# (train_throughput with acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
 # 2e9, i.e. time-limited): the same step budget for every variant. TRAIN_FLAGS: extra
@@ -47,6 +48,13 @@ stage env_ls 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50
 stage env_cg 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
   --compare "solver=CG solver_iterations=4" "solver=CG solver_iterations=3" \
   "solver_contacts=support solver=CG solver_iterations=4"
+# rotor inertia (armature 0.005) lets one Newton iteration settle on the CPU: the fast
+# settings with it, and their training throughput
+stage env_armature 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --compare "armature=0.005 solver_iterations=1" \
+  "armature=0.005 solver_iterations=1 solver_contacts=support"
+stage train_throughput_armature 330 python3 benchmarks/train_throughput.py --num-envs 8192 \
+  --updates 10 --reps 3 --override armature=0.005 solver_iterations=1 solver_contacts=support
 # the opt-in 6-contact solver at the three sizes, and training on it
 stage env_support 150 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 \
   --steps 50 --reps 2 --override solver_contacts=support

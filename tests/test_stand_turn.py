@@ -82,6 +82,12 @@ def test_solver_iteration_overrides():
     assert cg.mjx_model.opt.solver == mujoco.mjtSolver.mjSOL_CG
     with pytest.raises(ValueError, match=r"solver must be None or one of \('Newton', 'CG'\)"):
         E.make("stand_turn", solver="PGS")
+    np.testing.assert_array_equal(base.mj_model.dof_armature, 0.0)
+    arm = E.make("stand_turn", randomize=False, armature=0.005)
+    np.testing.assert_allclose(np.asarray(arm.mjx_model.dof_armature[6:]), 0.005, rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(arm.mjx_model.dof_armature[:6]), 0.0)  # base
+    with pytest.raises(ValueError, match="armature must be None or >= 0"):
+        E.make("stand_turn", armature=-0.1)
 
 
 def test_reset_shapes_and_mirror_of_reset(pure, pure_reset):
@@ -465,6 +471,15 @@ def test_default_solver_settles_at_rest(pure, pure_step):
     """Zero actions: the robot stands on four feet and comes to rest (2 Newton iterations:
     max |q̇| 0.047 rad/s over steps 40-100, measured; 1 iteration chatters, see below)."""
     assert _rest_joint_speed(pure_step, pure.reset(jax.random.PRNGKey(0))) < 0.2
+
+
+def test_armature_lets_one_newton_iteration_come_to_rest():
+    """Rotor inertia (armature 0.005 kg m², Playground Go1's value) removes the chatter of
+    one Newton iteration: this start peaks at 0.073 rad/s over steps 40-100, against 6.2
+    without (support contacts; CPU, 2026-12-13)."""
+    env = E.make("stand_turn", randomize=False, solver_iterations=1,
+                 solver_contacts="support", armature=0.005)
+    assert _rest_joint_speed(jax.jit(env.step), env.reset(jax.random.PRNGKey(0))) < 0.2
 
 
 @pytest.mark.slow

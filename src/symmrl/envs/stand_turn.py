@@ -89,6 +89,10 @@ class StandTurnConfig:
     solver: str | None = _f(
         None, "constraint solver, 'Newton' or 'CG' (no Cholesky factorisation, cheaper "
         "iterations); None: the MJCF's <option> (Newton)")
+    armature: float | None = _f(
+        None, "rotor inertia added to every leg joint, kg m^2 (not in the URDF or the "
+        "reference: Isaac Gym's default is 0); None: the MJCF's (0). 0.005, Playground "
+        "Go1's value, lets one Newton iteration come to rest (assets/mjcf/cyberdog2/README.md)")
 
     def __post_init__(self):
         if self.solver_contacts not in SOLVER_CONTACTS:
@@ -96,6 +100,8 @@ class StandTurnConfig:
                              f"{self.solver_contacts!r}")
         if self.solver is not None and self.solver not in SOLVERS:
             raise ValueError(f"solver must be None or one of {SOLVERS}, got {self.solver!r}")
+        if self.armature is not None and not self.armature >= 0.0:
+            raise ValueError(f"armature must be None or >= 0, got {self.armature!r}")
         for name in ("solver_iterations", "ls_iterations"):
             v = getattr(self, name)
             if v is not None and v < 1:
@@ -131,6 +137,8 @@ class StandTurn(Env):
         if config.solver_contacts == "support":
             self._geo_geoms, self._geo_rows = _geometric_contacts(mj, self.ids)
             mj.geom_conaffinity[self._geo_geoms] = 0
+        if config.armature is not None:
+            mj.dof_armature[self.ids.dadr] = config.armature
         if config.solver_iterations is not None:
             mj.opt.iterations = config.solver_iterations
         if config.ls_iterations is not None:
