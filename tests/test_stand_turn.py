@@ -3,6 +3,7 @@ rollouts. MJX jit on CPU costs ~15 s–2 min per distinct function, so the pure-
 rollouts share one jitted step and the VecEnv tests one jitted rollout."""
 
 import copy
+import math
 
 import jax
 import jax.numpy as jnp
@@ -509,3 +510,24 @@ def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
     assert float(s.terminated) == 1.0
     assert causes == {"term/contact": 0.0, "term/joint_limit": 1.0, "term/stand_air": 0.0,
                       "term/abrupt": 0.0}
+
+
+def test_mirror_of_a_left_turn_start_is_a_right_turn_start_at_phase_half():
+    """The gait clock's mirror is a half-period shift: the mirror image of a left-turn
+    start (phase 0) is a right-turn start at phase 0.5, which the eval's mirrored start
+    uses; the reference's phase 0 on both sides is not a mirror pair."""
+    from symmrl.envs.stand_turn import FRAME_SPEC
+
+    key = jax.random.PRNGKey(5)
+    left = E.make("stand_turn", randomize=False, eval_turn=math.pi / 2)
+    m = left.mirror_state(left.reset(key))
+    right = E.make("stand_turn", randomize=False, eval_turn=-math.pi / 2, init_clock=0.5)
+    r = right.reset(key)
+    r0 = E.make("stand_turn", randomize=False, eval_turn=-math.pi / 2).reset(key)
+    assert float(m.info["clock"]) == float(r.info["clock"]) == 0.5 and float(r0.info["clock"]) == 0
+    np.testing.assert_allclose(m.info["cmd"]["heading"], r.info["cmd"]["heading"], atol=1e-6)
+    # sin 2πg of phases 0 and 0.5 are both 0: the clock term tells them apart one step on
+    step, zero, clock = jax.jit(right.step), jnp.zeros(12), FRAME_SPEC.slice("clock")
+    c_m, c_r, c_r0 = (step(x, zero).obs[clock] for x in (m, r, r0))
+    np.testing.assert_allclose(c_m, c_r, atol=1e-6)
+    assert float(jnp.abs(c_m - c_r0).max()) > 0.5

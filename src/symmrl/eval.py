@@ -2,8 +2,11 @@
 
 stand_turn (spec §6, paper Table): the policy acts deterministically (the mean) in
 ``make("stand_turn", num_envs=N, eval_turn=±π/2)`` (vx = vy = 0, heading = initial ± π/2,
-no pushes, no curricula); left is +π/2 (counter-clockwise), right −π/2. Per complete
-episode, from the task's per-step ``state.metrics``:
+no pushes, no curricula); left is +π/2 (counter-clockwise), right −π/2. The right side's
+episodes start at gait phase 0.5 (``--mirrored-start``, on by default), the mirror image
+of the left side's 0: the gait clock's mirror is a half-period shift, so with both sides
+at 0 (the reference) they are not mirror images, and an exactly equivariant policy shows
+a left/right difference. Per complete episode, from the task's per-step ``state.metrics``:
 
 * heading error (rad) = mean over the episode's steps with t ≥ ``settle_s`` of
   ``eval/heading_error`` = |wrap(h_cmd − h)| (``--settle-s 0``: the whole episode);
@@ -51,6 +54,10 @@ class EvalCLI:
     """Heading error counts steps at t >= settle_s seconds of each episode (0: all)."""
     turn: float = math.pi / 2
     """Commanded turn, rad: left = +turn, right = -turn."""
+    mirrored_start: bool = True
+    """Start the right turns at gait phase 0.5, the mirror image of the left turns' 0, so
+    the two sides' start distributions are mirror images and RSI measures the policy
+    (False: both at the reference's phase 0, which is not a mirror pair)."""
     seed: int = 0
     """Evaluation seed."""
     out: str = "eval.json"
@@ -176,6 +183,8 @@ def evaluate(args: EvalCLI) -> dict[str, Any]:
     per_side: dict[str, list[dict]] = {s: [] for s in sides}
     for side, turn in sides.items():
         kw = {**overrides, "eval_turn": turn} if turn is not None else overrides
+        if side == "right" and args.mirrored_start:  # the mirror of phase 0 (left side)
+            kw = {**kw, "init_clock": (float(overrides.get("init_clock", 0.0)) + 0.5) % 1.0}
         env = make(task, num_envs=args.num_envs, **kw)
         steps = args.episodes * env.episode_length
         go = _rollout_fn(env, meta, steps)

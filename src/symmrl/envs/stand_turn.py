@@ -63,6 +63,8 @@ class StandTurnConfig:
     history_length: int = _f(3, "stacked actor frames")
     eval_turn: float | None = _f(None, "test mode: vx = vy = 0, heading = initial + this, "
                                  "never resampled; curricula and pushes off")
+    init_clock: float = _f(0.0, "gait clock (phase in [0, 1)) at every episode start; the "
+                           "reference's 0. The mirror image of phase g is g + 0.5")
     push: bool = _f(True, "push all envs every push_interval steps")
     push_interval: int = _f(250, "steps between pushes")
     push_vel: float = _f(0.2, "push: v_xy += U(±push_vel), m/s")
@@ -231,7 +233,8 @@ class StandTurn(Env):
                   "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, float),
                   "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
         info = {
-            "key": k_info, "t": jnp.zeros((), jnp.int32), "clock": jnp.zeros(()),
+            "key": k_info, "t": jnp.zeros((), jnp.int32),
+            "clock": jnp.asarray(cfg.init_clock % 1.0, jnp.float32),
             "dr": lg.sample_dr(k_dr, cfg.dr, self.randomize),
             "motor": lg.motor_from_uniform(u_motor, cfg.dr, self.randomize),
             "shared": shared,
