@@ -114,10 +114,13 @@ UPDATES = 60
 THRESHOLD = 20.0  # out of a maximum of 50 (reward <= 1 per step, 50-step episodes)
 
 
-@pytest.mark.parametrize("variant", ["ppo", "aug", "eqic"])
-def test_variant_solves_probe(variant):
-    env = make("probe", num_envs=PROBE.num_envs)
-    tr = Trainer(env, PROBE, variant)
+@pytest.mark.parametrize("variant, overrides", [
+    ("ppo", {}), ("aug", {}), ("eqic", {}), ("aug", {"aug_weight_norm": True})],
+    ids=["ppo", "aug", "eqic", "aug-self-normalised"])
+def test_variant_solves_probe(variant, overrides):
+    cfg = dataclasses.replace(PROBE, **overrides)
+    env = make("probe", num_envs=cfg.num_envs)
+    tr = Trainer(env, cfg, variant)
     t0 = time.time()
     st = tr.init_seeds(0, 1)
     run = tr.runner(10)

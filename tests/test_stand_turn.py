@@ -527,7 +527,12 @@ def test_mirror_of_a_left_turn_start_is_a_right_turn_start_at_phase_half():
     assert float(m.info["clock"]) == float(r.info["clock"]) == 0.5 and float(r0.info["clock"]) == 0
     np.testing.assert_allclose(m.info["cmd"]["heading"], r.info["cmd"]["heading"], atol=1e-6)
     # sin 2πg of phases 0 and 0.5 are both 0: the clock term tells them apart one step on
-    step, zero, clock = jax.jit(right.step), jnp.zeros(12), FRAME_SPEC.slice("clock")
-    c_m, c_r, c_r0 = (step(x, zero).obs[clock] for x in (m, r, r0))
+    clock, dphase = FRAME_SPEC.slice("clock"), 2.5 * right.dt  # the step's clock update
+
+    def next_clock_obs(x):
+        info = {**x.info, "clock": jnp.mod(x.info["clock"] + dphase, 1.0)}
+        return right.observe(x.data, info)[0][clock]
+
+    c_m, c_r, c_r0 = (next_clock_obs(x) for x in (m, r, r0))
     np.testing.assert_allclose(c_m, c_r, atol=1e-6)
     assert float(jnp.abs(c_m - c_r0).max()) > 0.5
