@@ -204,6 +204,7 @@ def support():
     return env, jax.jit(env.step)
 
 
+@pytest.mark.slow  # opt-in mode; ~40 s on 2 cores (the default mode's check runs always)
 def test_support_contacts_mirrored_rollouts(support):
     """solver_contacts='support' (6 solver contacts, the rest geometric) is as symmetric."""
     env, step = support
