@@ -44,6 +44,9 @@ from symmrl.ppo.losses import (
 from symmrl.ppo.rollout import Transition, episode_stats, rollout
 from symmrl.ppo.state import TrainState
 
+_SHARED = ("advantage", "returns")
+"""`Batch` fields without a group axis: invariant, shared by every mirror image."""
+
 
 class Trainer:
     """PPO for one env, variant and config (static); its methods are pure in the state.
@@ -135,15 +138,12 @@ class Trainer:
         (as the reference does) would be exact only for an already equivariant policy
         (tied std included) and invariant critic. ``weight`` is 1 for the identity and the
         truncated behaviour correction π_old(g·a|g·s) / π_old(a|s) for g
-        (`PPOConfig.aug_weight_max`, `losses.behavior_weight`).
+        (`PPOConfig.aug_weight_max`, `losses.behavior_weight`); without augmentation it
+        stays None (no weighting).
         """
-        if not self.spec.augment:
-            one = lambda x: x[None]
-            return flat._replace(
-                obs=one(flat.obs), critic_obs=one(flat.critic_obs), action=one(flat.action),
-                old_mean=one(flat.old_mean), old_log_std=one(flat.old_log_std),
-                old_log_prob=one(flat.old_log_prob), old_value=one(flat.old_value),
-                weight=jnp.ones((1, *flat.advantage.shape), flat.advantage.dtype))
+        if not self.spec.augment:  # one image; no weights (all 1)
+            return Batch(*(x if x is None or name in _SHARED else x[None]
+                           for name, x in zip(Batch._fields, flat, strict=True)))
         # only g ≠ e is evaluated: element 0 of the group is the identity (GroupArrays)
         others = jax.tree.map(lambda x: x[1:], self.group)
         obs_g, cobs_g, act_g = mirror_inputs(others, flat.obs, flat.critic_obs, flat.action)
@@ -172,8 +172,8 @@ class Trainer:
         idx = perm.reshape(m, -1)
         per_sample = lambda x: x[idx]
         per_group = lambda x: jnp.moveaxis(x[:, idx], 1, 0)
-        return Batch(*(x if x is None else per_sample(x) if name in ("advantage", "returns")
-                       else per_group(x) for name, x in zip(Batch._fields, groups, strict=True)))
+        return Batch(*(x if x is None else per_sample(x) if name in _SHARED else per_group(x)
+                       for name, x in zip(Batch._fields, groups, strict=True)))
 
     def _flatten(self, tr: Transition, adv, ret) -> Batch:
         n = self.cfg.batch_size
