@@ -15,9 +15,9 @@ print("cache dir:", jax.config.jax_compilation_cache_dir)
 """
 
 
-def _run(tmp_path, cache):
+def _run(script, *args):
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-    out = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path / "runs"), cache],
+    out = subprocess.run([sys.executable, "-c", script, *args],
                          capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout
@@ -25,10 +25,19 @@ def _run(tmp_path, cache):
 
 def test_cache_is_filled(tmp_path):
     cache = tmp_path / "cache"
-    stdout = _run(tmp_path, str(cache))
+    stdout = _run(_RUN, str(tmp_path / "runs"), str(cache))
     assert f"cache dir: {cache}" in stdout
     assert len(os.listdir(cache)) > 0  # the PPO runner compiles for > 1 s on a CPU
 
 
+_EVAL = """
+import sys, jax
+from symmrl import eval as ev
+assert ev.main(["--run", sys.argv[1], "--compile-cache", ""]) == 2  # no run: exits early
+print("cache dir:", jax.config.jax_compilation_cache_dir)
+"""
+
+
 def test_empty_path_leaves_it_off(tmp_path):
-    assert "cache dir: None" in _run(tmp_path, "")
+    """Through a CLI that turns the cache on before its work (here: eval of no run)."""
+    assert "cache dir: None" in _run(_EVAL, str(tmp_path / "none"))

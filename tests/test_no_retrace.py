@@ -37,3 +37,14 @@ def test_ppo_runner_keeps_avals():
     state = trainer.init_seeds(0, 1)
     out, _ = jax.eval_shape(trainer.runner(1), state)
     _assert_same(_avals(state), _avals(out))
+
+
+@pytest.mark.parametrize("randomize", [False, True])
+def test_mirror_state_keeps_avals(randomize):
+    """A mirrored state steps with the same compiled program as the original (it once
+    had a strong-typed DR COM where reset's was weak, with randomize=False)."""
+    env = E.make("stand_turn", randomize=randomize)
+    state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    _assert_same(_avals(state), _avals(jax.eval_shape(env.mirror_state, state)))
+    stepped = jax.eval_shape(env.step, state, jax.numpy.zeros(env.action_size))
+    _assert_same(_avals(state), _avals(stepped))

@@ -158,14 +158,18 @@ def _roll(step, state, actions):
     for a in actions:
         state = step(state, a)
         out.append(state)
-    return state, jax.tree.map(lambda *x: jnp.stack(x), *out)
+    # stacked on the host: an eager jnp.stack compiles one XLA program per leaf shape
+    # (~300 compiles, 60 s on 2 cores for a 5-step rollout)
+    return state, jax.tree.map(lambda *x: np.stack(x), *jax.device_get(out))
 
 
 def _mirror_errors(pure, step, key, warmup, steps):
     ka, kb = jax.random.split(key)
     acts = 0.5 * jax.random.normal(kb, (warmup + steps, 12))
-    s, _ = _roll(step, pure.reset(ka), acts[:warmup])  # into a non-trivial state
-    m = pure.mirror_state(s)
+    # jitted reset and mirror: their outputs match the step's (eager outputs are committed
+    # arrays, and jit retraces the step for them: one more 16 s compile on 2 cores)
+    s, _ = _roll(step, jax.jit(pure.reset)(ka), acts[:warmup])  # into a non-trivial state
+    m = jax.jit(pure.mirror_state)(s)
     rho, rho_a = pure.symmetry.critic_obs, pure.symmetry.action
     frame, extras = pure.observe(m.data, m.info)
     err0 = float(jnp.max(jnp.abs(jnp.concatenate([frame, extras]) - rho(s.critic_obs))))

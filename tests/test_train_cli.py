@@ -107,6 +107,9 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert "return" in out
     res = json.loads((run / "eval.json").read_text())
     assert res["summary"]["all"]["return"]["n"] == 2
+    # physics/task overrides at evaluation: a bad key names the valid ones
+    assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
+    assert "bogus" in _flat(capsys.readouterr().err)
     # resuming with a changed hyperparameter is refused
     assert train.main(["--resume", str(run), "--learning-rate", "0.5"]) == 2
     assert "cannot change ppo" in _flat(capsys.readouterr().err)
@@ -142,9 +145,10 @@ def test_stand_turn_cli_smoke(tmp_path):
     run = tmp_path / "st"
     assert os.path.exists(run / "policy" / "policy.yaml")
     assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1",
-                    "--settle-s", "0"]) == 0
+                    "--settle-s", "0", "--env", "armature=0.005"]) == 0
     res = json.loads((run / "eval.json").read_text())
     assert set(res["summary"]) == {"left", "right", "rsi"}
+    assert res["env"]["armature"] == 0.005
     rrd = tmp_path / "st.rrd"
     assert view.main(["--run", str(run), "--steps", "3", "--out", str(rrd)]) == 0
     assert rrd.stat().st_size > 0

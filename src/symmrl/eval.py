@@ -58,6 +58,10 @@ class EvalCLI:
     """Start the right turns at gait phase 0.5, the mirror image of the left turns' 0, so
     the two sides' start distributions are mirror images and RSI measures the policy
     (False: both at the reference's phase 0, which is not a mirror pair)."""
+    env: tuple[str, ...] = ()
+    """Task overrides KEY=VALUE (values read as YAML) on top of the run's own, e.g.
+    ``--env armature=0 solver_iterations=2 solver_contacts=all`` evaluates a policy
+    trained on the fast physics in the reference physics."""
     seed: int = 0
     """Evaluation seed."""
     out: str = "eval.json"
@@ -176,10 +180,13 @@ def evaluate(args: EvalCLI) -> dict[str, Any]:
 
     meta, tree = load_policy_dir(args.run)
     task, seeds = meta["task"], int(meta.get("seeds", 1))
-    overrides = dict(meta.get("env") or {})
+    from symmrl.train import parse_overrides
+
+    overrides = {**(meta.get("env") or {}), **parse_overrides(args.env)}
     sides = {"left": args.turn, "right": -args.turn} if task == "stand_turn" else {"all": None}
     results: dict[str, Any] = {"task": task, "variant": meta["variant"], "seeds": seeds,
-                               "settings": dataclasses.asdict(args), "per_seed": []}
+                               "settings": dataclasses.asdict(args), "env": overrides,
+                               "per_seed": []}
     per_side: dict[str, list[dict]] = {s: [] for s in sides}
     for side, turn in sides.items():
         kw = {**overrides, "eval_turn": turn} if turn is not None else overrides

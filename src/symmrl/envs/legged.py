@@ -201,7 +201,7 @@ def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.A
     frictionloss [12]. One uniform draw for all of them.
     """
     n = sum(int(np.prod(shape)) for _, shape in _DR_LAYOUT)
-    u = jax.random.uniform(key, (n,)) if randomize else jnp.full((n,), 0.5)
+    u = jax.random.uniform(key, (n,)) if randomize else jnp.full((n,), 0.5, jnp.float32)
     out, i = {}, 0
     for name, shape in _DR_LAYOUT:
         k = int(np.prod(shape))
