@@ -8,8 +8,8 @@
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support), "env_ls"
 # (line-search steps), "env_cg" (CG solver), "env_armature" and
-# "train_throughput_armature" (rotor inertia with one Newton iteration), "env_fast" (CG with
-# 1-3 iterations on the support contacts), "train_breakdown"
+# "train_throughput_armature" (rotor inertia with one Newton iteration), "env_fast",
+# "env_fast_sizes" and "train_throughput_fast" (CG 1 iteration, armature, support contacts), "train_breakdown"
 # (train_throughput with acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
@@ -54,12 +54,16 @@ stage env_cg 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50
 stage env_armature 170 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
   --compare "armature=0.005 solver_iterations=1" \
   "armature=0.005 solver_iterations=1 solver_contacts=support"
-# CG with 1-2 iterations on the 6 support contacts: the CPU's policy-transfer check
-# (benchmarks/physics_transfer.py) finds Newton 1 changes the rise, CG does not
+# CG with 1-2 iterations and rotor inertia: on the CPU (benchmarks/physics_transfer.py)
+# they come to rest and keep a trained policy's behaviour; Newton 1 changes the rise
+fast="solver=CG solver_iterations=1 armature=0.005"
 stage env_fast 200 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
-  --compare "solver_contacts=support solver=CG solver_iterations=2" \
-  "solver_contacts=support solver=CG solver_iterations=1" \
-  "solver_contacts=support solver=CG solver_iterations=3"
+  --compare "$fast solver_contacts=support" "solver=CG solver_iterations=2 armature=0.005 \
+solver_contacts=support" "$fast"
+stage env_fast_sizes 200 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 \
+  --steps 50 --reps 2 --override $fast solver_contacts=support
+stage train_throughput_fast 330 python3 benchmarks/train_throughput.py --num-envs 8192 \
+  --updates 10 --reps 3 --override $fast solver_contacts=support
 stage train_throughput_armature 330 python3 benchmarks/train_throughput.py --num-envs 8192 \
   --updates 10 --reps 3 --override armature=0.005 solver_iterations=1 solver_contacts=support
 # the opt-in 6-contact solver at the three sizes, and training on it

@@ -34,14 +34,16 @@ from symmrl.train import parse_overrides
 
 def rest_speeds(kw: dict, envs: int, steps: int = 100, settle: int = 40) -> np.ndarray:
     """Per-env peak max |q̇| over steps settle..steps of zero actions."""
-    env = make("stand_turn", num_envs=envs, randomize=False, **kw)
+    pure = make("stand_turn", randomize=False, **kw)  # no auto-reset: one episode each
+    step = jax.vmap(pure.step)
 
     def go(key):
         def body(s, _):
-            s = env.step(s, jnp.zeros((envs, env.action_size)))
+            s = step(s, jnp.zeros((envs, pure.action_size)))
             return s, jnp.max(jnp.abs(s.data.qvel[:, 6:]), axis=-1)
 
-        _, speed = jax.lax.scan(body, env.reset(key), None, length=steps)
+        s0 = jax.vmap(pure.reset)(jax.random.split(key, envs))
+        _, speed = jax.lax.scan(body, s0, None, length=steps)
         return jnp.max(speed[settle:], axis=0)
 
     return np.asarray(jax.jit(go)(jax.random.PRNGKey(0)))
