@@ -4,6 +4,8 @@
 # ppo / aug / eqic (or VARIANTS) sharing what time is left. Each stage writes $OUT/<stage>.txt as it
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
+# Give the device call a timeout of at least BUDGET + 60 s: the setup (wheels) comes
+# first, and a run's --time-limit is checked between host calls, after its compile.
 # TRAIN_MIN (default 60): skip training when fewer seconds per variant are left.
 # STAGES (default "nets env env_matrix train_throughput train"): which stages to run; also
 # "env_support", "train_throughput_support" (solver_contacts=support), "env_ls"

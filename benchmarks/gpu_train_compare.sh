@@ -9,7 +9,8 @@
 # the carried tree, e.g. /tmp/runs_gpu) extends the first call's runs. TRAIN_ENV
 # ("KEY=VALUE ..."): task overrides for new runs (train --env); resumed runs keep theirs.
 # VARIANTS (default "ppo aug eqic"): which variants, in order.
-# Results: $OUT/runs.tgz (or ./runs.tgz), and the runs' stdout in $OUT/train_*.log.
+# Results: $OUT/runs.tgz (or ./runs.tgz; rewritten after each run), and the runs' stdout
+# in $OUT/train_*.log.
 set -u
 task=${1:-stand_turn}; steps=${2:-50000000}; shift 2 || true
 out=${OUT:-.}
@@ -27,6 +28,7 @@ for v in ${VARIANTS:-ppo aug eqic}; do
   ${RUN_TIMEOUT:+timeout $RUN_TIMEOUT} python3 -m symmrl.train "${args[@]}" \
     --total-steps "$steps" ${TIME_LIMIT:+--time-limit $TIME_LIMIT} "$@" 2>&1 \
     | tee -a "$out/train_$v.log" | grep -v "^\s*$" | tail -n 3
+  # packed after every run: a device call cut short still returns the finished ones
+  tar czf "$out/runs.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
 done
-tar czf "$out/runs.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
 ls -la "$out"

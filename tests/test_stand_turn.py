@@ -91,6 +91,24 @@ def test_solver_iteration_overrides():
         E.make("stand_turn", armature=-0.1)
 
 
+def test_physics_profiles_set_the_solver_and_fields_override_them():
+    fast = E.make("stand_turn", randomize=False, physics="fast")
+    m = fast.mj_model
+    assert m.opt.solver == mujoco.mjtSolver.mjSOL_CG and m.opt.iterations == 1
+    np.testing.assert_allclose(m.dof_armature[6:], 0.005)
+    assert mjx.make_data(fast.mjx_model)._impl.contact.dist.shape == (6,)  # support contacts
+    ref = E.make("stand_turn", randomize=False)  # "reference": the MJCF, all contacts
+    assert ref.config.physics == "reference"
+    assert ref.mj_model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert ref.mj_model.opt.iterations == 2 and not ref.mj_model.dof_armature.any()
+    mixed = E.make("stand_turn", randomize=False, physics="fast", solver_iterations=2,
+                   solver_contacts="all")
+    assert mixed.mj_model.opt.iterations == 2 and mixed.mj_model.opt.solver == m.opt.solver
+    assert mjx.make_data(mixed.mjx_model)._impl.contact.dist.shape[0] > 6
+    with pytest.raises(ValueError, match=r"physics must be one of \('reference', 'fast'\)"):
+        E.make("stand_turn", physics="quick")
+
+
 def test_reset_shapes_and_mirror_of_reset(pure, pure_reset):
     s = pure_reset(jax.random.PRNGKey(1))
     assert s.obs.shape == (47,) and s.critic_obs.shape == (82,)
@@ -216,6 +234,13 @@ def test_support_contacts_mirrored_rollouts(support):
     _check_mirror(*_mirror_errors(env, step, jax.random.PRNGKey(7), 3, 5), tol=1e-5)
 
 
+@pytest.mark.slow  # opt-in profile, ~30 s on 2 cores
+def test_fast_physics_mirrored_rollouts():
+    """physics='fast' (CG, 1 iteration, armature, support contacts) is as symmetric."""
+    env = E.make("stand_turn", randomize=False, physics="fast")
+    _check_mirror(*_mirror_errors(env, jax.jit(env.step), jax.random.PRNGKey(7), 3, 5), tol=1e-5)
+
+
 def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
     """Upside down at rest, head_top 1 mm in the floor (t = 40): the geometric contact
     gives the same contact flags (critic extras) and termination as the solver's force
@@ -223,7 +248,7 @@ def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
     env, step = support
     flags = []
     for e, st in ((pure, pure_step), (env, step)):
-        s = e.reset(jax.random.PRNGKey(0))
+        s = jax.jit(e.reset)(jax.random.PRNGKey(0))
         # head_top sphere (r 0.02) at z = +0.18 on the trunk: upside down its bottom is at
         # base z - 0.20
         qpos = s.data.qpos.at[2].set(0.199).at[3:7].set(jnp.array([0.0, 1.0, 0.0, 0.0]))
@@ -242,7 +267,7 @@ def test_support_contacts_same_physics_while_they_are_apart(pure, pure_step, sup
     1e-4 in qpos (measured 7e-6 worst of 3 seeds), with equal rewards and terminations
     (both end at t = 31, when the front feet may no longer touch)."""
     env, step = support
-    x, y = pure.reset(jax.random.PRNGKey(1)), env.reset(jax.random.PRNGKey(1))
+    x, y = jax.jit(pure.reset)(jax.random.PRNGKey(1)), jax.jit(env.reset)(jax.random.PRNGKey(1))
     actions = 0.5 * jax.random.normal(jax.random.PRNGKey(101), (31, 12))
     for t in range(31):
         x, y = pure_step(x, actions[t]), step(y, actions[t])
@@ -310,7 +335,7 @@ def test_step_torque_is_delayed_pd_law(pure, pure_step):
     alone; C MuJoCo checks at every substep that the servos' ``actuator_force`` is the
     law ``clip(Kp kp_f (target − q) − Kd kd_f q̇, ±12)`` at that substep's q, q̇.
     """
-    s0 = pure.reset(jax.random.PRNGKey(3))
+    s0 = jax.jit(pure.reset)(jax.random.PRNGKey(3))
     acts = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (6, 12))
     s, _ = _roll(pure_step, s0, acts[:5])
     kp, kd = np.linspace(0.8, 1.2, 12), np.linspace(1.2, 0.8, 12)[::-1].copy()
@@ -441,7 +466,7 @@ def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_step):
     """Sit pose at z = 0.11 (reference): feet spheres 1–3 cm into the floor, nothing else
     touching; zero actions then stand the robot up on four feet within 10 steps without
     terminating (measured: z 0.11 → 0.216, front-foot flags on, rear feet loaded)."""
-    s = pure.reset(jax.random.PRNGKey(0))
+    s = jax.jit(pure.reset)(jax.random.PRNGKey(0))
     mj, ids = pure.mj_model, pure.ids
     d = mujoco.MjData(mj)
     d.qpos[:], d.qvel[:] = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
@@ -476,16 +501,16 @@ def _rest_joint_speed(step, state, steps=100, settle=40) -> float:
 def test_default_solver_settles_at_rest(pure, pure_step):
     """Zero actions: the robot stands on four feet and comes to rest (2 Newton iterations:
     max |q̇| 0.047 rad/s over steps 40-100, measured; 1 iteration chatters, see below)."""
-    assert _rest_joint_speed(pure_step, pure.reset(jax.random.PRNGKey(0))) < 0.2
+    assert _rest_joint_speed(pure_step, jax.jit(pure.reset)(jax.random.PRNGKey(0))) < 0.2
 
 
-def test_armature_lets_one_newton_iteration_come_to_rest():
-    """Rotor inertia (armature 0.005 kg m², Playground Go1's value) removes the chatter of
-    one Newton iteration: this start peaks at 0.073 rad/s over steps 40-100, against 6.2
-    without (support contacts; CPU, 2026-12-13)."""
-    env = E.make("stand_turn", randomize=False, solver_iterations=1,
-                 solver_contacts="support", armature=0.005)
-    assert _rest_joint_speed(jax.jit(env.step), env.reset(jax.random.PRNGKey(0))) < 0.2
+def test_fast_physics_comes_to_rest():
+    """physics="fast": one CG iteration with rotor inertia (armature 0.005 kg m²,
+    Playground Go1's value) settles; without the armature one iteration chatters (CG:
+    median 2.1 rad/s over steps 40-100, 16 envs; Newton: 5.5; CPU, 2026-12-14,
+    benchmarks/physics_transfer.py)."""
+    env = E.make("stand_turn", randomize=False, physics="fast")
+    assert _rest_joint_speed(jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(0))) < 0.2
 
 
 @pytest.mark.slow
@@ -494,14 +519,14 @@ def test_one_newton_iteration_chatters_at_rest():
     6.2 rad/s over steps 40-100, 8.99 with solver_contacts='all', 5.3 with 10 line-search
     steps; measured on the CPU, 2026-12-13), though it is 1.48x faster on an H100."""
     env = E.make("stand_turn", randomize=False, solver_iterations=1)
-    assert _rest_joint_speed(jax.jit(env.step), env.reset(jax.random.PRNGKey(0))) > 1.0
+    assert _rest_joint_speed(jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(0))) > 1.0
 
 
 def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
     """The sit pose puts the calves (135°) near their 145° limit: a policy that holds it
     (a = (q − q0)/0.25) is ended at t = 4 by "joint within 5° of its limit (t > 3)", and
     ``term/*`` names that cause alone (measured with 64 randomised envs: all at t = 4)."""
-    s = pure.reset(jax.random.PRNGKey(1))
+    s = jax.jit(pure.reset)(jax.random.PRNGKey(1))
     qadr = pure.ids.qadr
     for t in range(1, 5):
         hold = cd2.action_for_targets(s.data.qpos[qadr])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -48,6 +49,18 @@ REWARD_SCALES = {
 
 SOLVER_CONTACTS = ("all", "support")
 SOLVERS = ("Newton", "CG")
+PHYSICS = {
+    # the MJCF's <option> (Newton, 2 iterations), every robot-floor contact solved, no
+    # rotor inertia: the reference's physics as far as MuJoCo can follow PhysX
+    "reference": {"solver_contacts": "all"},
+    # 2.4x the reference's speed on an H100 (docs/deviations.md §27). The rotor inertia
+    # changes the dynamics: policies trained here fall far more often in "reference"
+    "fast": {"solver": "CG", "solver_iterations": 1, "armature": 0.005,
+             "solver_contacts": "support"},
+}
+"""Physics profiles: defaults for the solver fields of `StandTurnConfig` left at None."""
+_PHYSICS_FIELDS = ("solver_contacts", "solver_iterations", "ls_iterations", "solver",
+                   "armature")
 SUPPORT_BODIES = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
 """Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``."""
 GEOMETRIC_FORCE = 10.0
@@ -79,8 +92,12 @@ class StandTurnConfig:
     upright_vec: tuple[float, float, float] = _f((0.2, 0.0, 1.0), "target body x-axis")
     base_z: float = _f(cd2.SIT_BASE_HEIGHT, "initial base height, m")
     dr: lg.DRConfig = _f(lg.DRConfig(), "domain-randomization ranges")
-    solver_contacts: str = _f(
-        "all", "'all': every robot-floor contact is solved (reference). 'support': only "
+    physics: str = _f(
+        "reference", "physics profile (PHYSICS): 'reference', or 'fast' (CG 1 iteration, "
+        "armature 0.005, support contacts; 2.4x faster, other dynamics). The solver "
+        "fields below override it where set")
+    solver_contacts: str | None = _f(
+        None, "None: the profile's. 'all': every robot-floor contact is solved (reference). 'support': only "
         "the feet and rear knees are; trunk, head, thigh and front-knee contacts are found "
         "geometrically (lg.floor_distance < 0) for terminations, penalties and the critic's "
         "flags, and those geoms pass through the floor (23 -> 6 solver contacts)")
@@ -97,8 +114,10 @@ class StandTurnConfig:
         "Go1's value, lets one Newton iteration come to rest (assets/mjcf/cyberdog2/README.md)")
 
     def __post_init__(self):
-        if self.solver_contacts not in SOLVER_CONTACTS:
-            raise ValueError(f"solver_contacts must be one of {SOLVER_CONTACTS}, got "
+        if self.physics not in PHYSICS:
+            raise ValueError(f"physics must be one of {tuple(PHYSICS)}, got {self.physics!r}")
+        if self.solver_contacts is not None and self.solver_contacts not in SOLVER_CONTACTS:
+            raise ValueError(f"solver_contacts must be None or one of {SOLVER_CONTACTS}, got "
                              f"{self.solver_contacts!r}")
         if self.solver is not None and self.solver not in SOLVERS:
             raise ValueError(f"solver must be None or one of {SOLVERS}, got {self.solver!r}")
@@ -108,6 +127,13 @@ class StandTurnConfig:
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"{name} must be None or >= 1, got {v}")
+
+    def solver_settings(self) -> dict[str, Any]:
+        """The solver fields in effect: each set field, else the physics profile's value,
+        else None (the MJCF's)."""
+        profile = PHYSICS[self.physics]
+        return {k: getattr(self, k) if getattr(self, k) is not None else profile.get(k)
+                for k in _PHYSICS_FIELDS}
 
 
 def _geometric_contacts(mj, ids: lg.RobotIds) -> tuple[np.ndarray, np.ndarray]:
@@ -136,17 +162,18 @@ class StandTurn(Env):
         mj.dof_frictionloss[self.ids.dadr] = nominal["frictionloss"]
         mj.dof_damping[self.ids.dadr] = nominal["damping"]
         self._geo_geoms = self._geo_rows = None
-        if config.solver_contacts == "support":
+        phys = config.solver_settings()
+        if phys["solver_contacts"] == "support":
             self._geo_geoms, self._geo_rows = _geometric_contacts(mj, self.ids)
             mj.geom_conaffinity[self._geo_geoms] = 0
-        if config.armature is not None:
-            mj.dof_armature[self.ids.dadr] = config.armature
-        if config.solver_iterations is not None:
-            mj.opt.iterations = config.solver_iterations
-        if config.ls_iterations is not None:
-            mj.opt.ls_iterations = config.ls_iterations
-        if config.solver is not None:
-            mj.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{config.solver.upper()}")
+        if phys["armature"] is not None:
+            mj.dof_armature[self.ids.dadr] = phys["armature"]
+        if phys["solver_iterations"] is not None:
+            mj.opt.iterations = phys["solver_iterations"]
+        if phys["ls_iterations"] is not None:
+            mj.opt.ls_iterations = phys["ls_iterations"]
+        if phys["solver"] is not None:
+            mj.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{phys['solver'].upper()}")
         self.mj_model = mj
         self.mjx_model = mjx.put_model(mj)
         self._nominal_model = lg.apply_dr(self.mjx_model, self.ids, nominal,
