@@ -57,7 +57,7 @@ class TrainCLI:
     """Continue the run in this directory from its latest checkpoint (same numbers)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML) on top of the preset's 'env:' section,
-    e.g. --env solver_contacts=support episode_length=500; unknown keys are errors."""
+    e.g. --env physics=fast episode_length=500; unknown keys are errors."""
 
 
 def _tasks() -> tuple[str, ...]:
