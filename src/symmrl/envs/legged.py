@@ -193,6 +193,12 @@ _DR_RANGE = {"com_x": "com_xz", "com_z": "com_xz", "damping": "joint_damping",
              "frictionloss": "joint_friction"}
 
 
+def default_float() -> np.dtype:
+    """JAX's default float dtype now (float32; float64 under x64), for strong-typed
+    constants: a weak-typed leaf that a step makes strong recompiles the step."""
+    return jax.dtypes.canonicalize_dtype(jnp.float64)
+
+
 def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
     """Per-env "at creation" parameters; range midpoints when ``randomize`` is False.
 
@@ -201,7 +207,8 @@ def sample_dr(key: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.A
     frictionloss [12]. One uniform draw for all of them.
     """
     n = sum(int(np.prod(shape)) for _, shape in _DR_LAYOUT)
-    u = jax.random.uniform(key, (n,)) if randomize else jnp.full((n,), 0.5, jnp.float32)
+    u = (jax.random.uniform(key, (n,)) if randomize  # strong dtype, as uniform's (x64 too)
+         else jnp.full((n,), 0.5, default_float()))
     out, i = {}, 0
     for name, shape in _DR_LAYOUT:
         k = int(np.prod(shape))

@@ -261,7 +261,7 @@ class StandTurn(Env):
                   "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
         info = {
             "key": k_info, "t": jnp.zeros((), jnp.int32),
-            "clock": jnp.asarray(cfg.init_clock % 1.0, jnp.float32),
+            "clock": jnp.asarray(cfg.init_clock % 1.0, lg.default_float()),
             "dr": lg.sample_dr(k_dr, cfg.dr, self.randomize),
             "motor": lg.motor_from_uniform(u_motor, cfg.dr, self.randomize),
             "shared": shared,
