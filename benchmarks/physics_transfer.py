@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from symmrl.envs import make
-from symmrl.eval import load_policy_dir, make_policy
+from symmrl.eval import load_policy_dir, make_policy, seed_slice
 from symmrl.ppo.rollout import rollout
 from symmrl.train import parse_overrides
 
@@ -50,7 +50,8 @@ def rest_speeds(kw: dict, envs: int, steps: int = 100, settle: int = 40) -> np.n
 
 
 def policy_rollout(meta: dict, tree, kw: dict, envs: int, steps: int) -> dict[str, float]:
-    """Upright fraction and terminations by cause of the run's policy in physics ``kw``."""
+    """Upright fraction and terminations by cause of the run's policy in physics ``kw``.
+    (Not eval's rollout: that splits the key, and the tables in docs/ used this one.)"""
     env = make("stand_turn", num_envs=envs, eval_turn=math.pi / 2, **kw)
     act = make_policy(meta, env)
     no_value = lambda p, c: jnp.zeros(c.shape[:-1])
@@ -78,8 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     meta, tree = load_policy_dir(args.run)
     if meta["task"] != "stand_turn":
         raise SystemExit(f"--run must be a stand_turn run, got task {meta['task']!r}")
-    if int(meta.get("seeds", 1)) > 1:
-        tree = jax.tree.map(lambda x: x[0], tree)
+    tree = seed_slice(tree, meta, 0)
     own = dict(meta.get("env") or {})
     configs = [("run's own", own)] + [(c, {**own, **parse_overrides(c.split())})
                                        for c in args.compare]

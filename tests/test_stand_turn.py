@@ -261,13 +261,13 @@ def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
     np.testing.assert_array_equal(flags[0], flags[1])
 
 
-def test_support_contacts_same_physics_while_they_are_apart(pure, pure_step, support):
+def test_support_contacts_same_physics_while_they_are_apart(pure_reset, pure_step, support):
     """While every geometric geom stays clear of the floor, 'support' and 'all' are the
     same physics: 30 steps from the sit start with the same random actions agree to
     1e-4 in qpos (measured 7e-6 worst of 3 seeds), with equal rewards and terminations
     (both end at t = 31, when the front feet may no longer touch)."""
     env, step = support
-    x, y = jax.jit(pure.reset)(jax.random.PRNGKey(1)), jax.jit(env.reset)(jax.random.PRNGKey(1))
+    x, y = pure_reset(jax.random.PRNGKey(1)), jax.jit(env.reset)(jax.random.PRNGKey(1))
     actions = 0.5 * jax.random.normal(jax.random.PRNGKey(101), (31, 12))
     for t in range(31):
         x, y = pure_step(x, actions[t]), step(y, actions[t])
@@ -327,7 +327,7 @@ def test_mirrored_rollouts_float64_exact():
 
 
 @pytest.mark.slow
-def test_step_torque_is_delayed_pd_law(pure, pure_step):
+def test_step_torque_is_delayed_pd_law(pure, pure_reset, pure_step):
     """Replays one policy step with the PD law and the delay written out here in numpy.
 
     Physics is the same MJX step (on the nominal model with the gains written here), so
@@ -335,7 +335,7 @@ def test_step_torque_is_delayed_pd_law(pure, pure_step):
     alone; C MuJoCo checks at every substep that the servos' ``actuator_force`` is the
     law ``clip(Kp kp_f (target − q) − Kd kd_f q̇, ±12)`` at that substep's q, q̇.
     """
-    s0 = jax.jit(pure.reset)(jax.random.PRNGKey(3))
+    s0 = pure_reset(jax.random.PRNGKey(3))
     acts = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (6, 12))
     s, _ = _roll(pure_step, s0, acts[:5])
     kp, kd = np.linspace(0.8, 1.2, 12), np.linspace(1.2, 0.8, 12)[::-1].copy()
@@ -462,11 +462,11 @@ def test_command_rounding_is_vx_only():
     assert float(v["vy"]) == pytest.approx(-0.2 + 0.37 * 0.4, abs=1e-6)  # not rounded
 
 
-def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_step):
+def test_reset_pose_on_floor_and_first_steps_sane(pure, pure_reset, pure_step):
     """Sit pose at z = 0.11 (reference): feet spheres 1–3 cm into the floor, nothing else
     touching; zero actions then stand the robot up on four feet within 10 steps without
     terminating (measured: z 0.11 → 0.216, front-foot flags on, rear feet loaded)."""
-    s = jax.jit(pure.reset)(jax.random.PRNGKey(0))
+    s = pure_reset(jax.random.PRNGKey(0))
     mj, ids = pure.mj_model, pure.ids
     d = mujoco.MjData(mj)
     d.qpos[:], d.qvel[:] = np.asarray(s.data.qpos), np.asarray(s.data.qvel)
@@ -498,10 +498,10 @@ def _rest_joint_speed(step, state, steps=100, settle=40) -> float:
     return peak
 
 
-def test_default_solver_settles_at_rest(pure, pure_step):
+def test_default_solver_settles_at_rest(pure_reset, pure_step):
     """Zero actions: the robot stands on four feet and comes to rest (2 Newton iterations:
     max |q̇| 0.047 rad/s over steps 40-100, measured; 1 iteration chatters, see below)."""
-    assert _rest_joint_speed(pure_step, jax.jit(pure.reset)(jax.random.PRNGKey(0))) < 0.2
+    assert _rest_joint_speed(pure_step, pure_reset(jax.random.PRNGKey(0))) < 0.2
 
 
 def test_fast_physics_comes_to_rest():
@@ -522,11 +522,11 @@ def test_one_newton_iteration_chatters_at_rest():
     assert _rest_joint_speed(jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(0))) > 1.0
 
 
-def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_step):
+def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_reset, pure_step):
     """The sit pose puts the calves (135°) near their 145° limit: a policy that holds it
     (a = (q − q0)/0.25) is ended at t = 4 by "joint within 5° of its limit (t > 3)", and
     ``term/*`` names that cause alone (measured with 64 randomised envs: all at t = 4)."""
-    s = jax.jit(pure.reset)(jax.random.PRNGKey(1))
+    s = pure_reset(jax.random.PRNGKey(1))
     qadr = pure.ids.qadr
     for t in range(1, 5):
         hold = cd2.action_for_targets(s.data.qpos[qadr])

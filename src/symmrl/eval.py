@@ -60,8 +60,8 @@ class EvalCLI:
     (False: both at the reference's phase 0, which is not a mirror pair)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML) on top of the run's own, e.g.
-    ``--env armature=0 solver_iterations=2 solver_contacts=all`` evaluates a policy
-    trained on the fast physics in the reference physics."""
+    ``--env physics=reference`` evaluates a policy trained with ``physics=fast`` in the
+    reference physics."""
     seed: int = 0
     """Evaluation seed."""
     out: str = "eval.json"

@@ -102,16 +102,16 @@ class StandTurnConfig:
         "geometrically (lg.floor_distance < 0) for terminations, penalties and the critic's "
         "flags, and those geoms pass through the floor (23 -> 6 solver contacts)")
     solver_iterations: int | None = _f(
-        None, "Newton iterations per physics step; None: the MJCF's <option> (2)")
+        None, "Newton iterations per physics step; None: the profile's, else the MJCF's <option> (2)")
     ls_iterations: int | None = _f(
-        None, "line-search iterations per Newton iteration; None: the MJCF's <option> (4)")
+        None, "line-search iterations per Newton iteration; None: the profile's, else the MJCF's <option> (4)")
     solver: str | None = _f(
         None, "constraint solver, 'Newton' or 'CG' (no Cholesky factorisation, cheaper "
-        "iterations); None: the MJCF's <option> (Newton)")
+        "iterations); None: the profile's, else the MJCF's <option> (Newton)")
     armature: float | None = _f(
         None, "rotor inertia added to every leg joint, kg m^2 (not in the URDF or the "
-        "reference: Isaac Gym's default is 0); None: the MJCF's (0). 0.005, Playground "
-        "Go1's value, lets one Newton iteration come to rest (assets/mjcf/cyberdog2/README.md)")
+        "reference: Isaac Gym's default is 0); None: the profile's, else the MJCF's (0). "
+        "0.005, Playground Go1's value, lets one iteration come to rest (assets/mjcf/cyberdog2/README.md)")
 
     def __post_init__(self):
         if self.physics not in PHYSICS:
