@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Screen training-recipe changes side by side on one GPU: every line of a screen file
+# ("NAME | train flags") is one symmrl.train process, all started together, so their
+# compiles overlap and the GPU interleaves their programs. Prints the table of
+# benchmarks/screen_table.py every PRINT_EVERY s (default 60) and when a run ends; packs
+# each run's config, metrics and policy (no checkpoints) into $OUT/screen.tgz after every
+# run ends.
+#   source benchmarks/device_setup.sh
+#   TIME_LIMIT=450 bash benchmarks/gpu_screen.sh benchmarks/screens/FILE.txt
+# TIME_LIMIT: each run's --time-limit (it saves, and a second call on a still-warm machine
+# resumes it up to its --total-steps). RUNS (default /tmp/runs_screen): outside the carried
+# tree, so a later call on the same machine finds the runs.
+set -u
+file=$1
+out=${OUT:-.}
+runs=${RUNS:-/tmp/runs_screen}
+mkdir -p "$runs"
+pack() { tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"; }
+pids=()
+while IFS= read -r line; do
+  [[ -z "${line// }" || "$line" == \#* ]] && continue
+  name=$(echo "${line%%|*}" | xargs); flags=${line#*|}
+  dir="$runs/$name"
+  if [ -f "$dir/config.yaml" ] && [ -d "$dir/checkpoints" ]; then
+    args=(--resume "$dir")
+    # resume takes the step budget from the flags (the rest comes from the run's config)
+    steps=$(echo "$flags" | grep -oE -- "--total-steps [0-9_e.]+" || true)
+    args+=($steps)
+  else
+    rm -rf "$dir"
+    args=(--out "$runs" --name "$name" --no-progress --checkpoint-every 100 $flags)
+  fi
+  echo "== $name: ${args[*]}"
+  python3 -m symmrl.train "${args[@]}" ${TIME_LIMIT:+--time-limit $TIME_LIMIT} \
+    > "$out/screen_$name.log" 2>&1 &
+  pids+=($!)
+done < "$file"
+t0=$(date +%s)
+while :; do
+  alive=0; for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=$((alive + 1)); done
+  echo "-- $(date -u +%H:%M:%S), $(( $(date +%s) - t0 ))s, ${alive} running"
+  python3 benchmarks/screen_table.py "$runs"
+  pack
+  [ "$alive" -eq 0 ] && break
+  sleep "${PRINT_EVERY:-60}"
+done
+for n in "$out"/screen_*.log; do echo "== $n"; grep -v "^\s*$" "$n" | tail -n 2; done
+nvidia-smi --query-gpu=name --format=csv,noheader
