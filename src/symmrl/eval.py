@@ -142,9 +142,12 @@ def make_policy(meta: dict, env) -> Any:
     from symmrl.normalize import RunningStats, normalize
 
     hidden = tuple(meta["actor_hidden"])
-    ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"])
+    ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"],
+                           std_param=meta.get("std_param", "log"))
 
     def policy(tree, obs):
+        if not meta.get("normalize_obs", True):
+            return ac.actor_apply(tree["actor"], obs)
         stats = RunningStats(**tree["obs_stats"])
         return ac.actor_apply(tree["actor"], normalize(stats, obs, meta["obs_clip"]))
 

@@ -201,7 +201,8 @@ def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
             "seeds": cfg.seeds, "seed": cfg.seed, "obs_size": trainer.symmetry.obs.size,
             "action_size": trainer.symmetry.action.size,
             "actor_hidden": list(cfg.ppo.actor_hidden), "activation": cfg.ppo.activation,
-            "obs_clip": cfg.ppo.obs_clip, "env": dict(cfg.env)}
+            "obs_clip": cfg.ppo.obs_clip, "normalize_obs": cfg.ppo.normalize_obs,
+            "std_param": cfg.ppo.std_param, "env": dict(cfg.env)}
 
 
 def build(cfg: TrainConfig):

@@ -8,12 +8,13 @@ Gaussian functions in `symmrl.nets.distribution`.
 from symmrl.nets import distribution
 from symmrl.nets.equivariant import EquivariantDense, EquivariantMLP, InvariantMLP, export_dense
 from symmrl.nets.factory import KINDS, ActorCritic, count_params, make_actor_critic, param_counts
-from symmrl.nets.mlp import ACTIVATIONS, MLP
-from symmrl.nets.policy import EquivariantPolicy, MLPPolicy
+from symmrl.nets.mlp import ACTIVATIONS, INITS, MLP
+from symmrl.nets.policy import STD_PARAMS, EquivariantPolicy, MLPPolicy
 from symmrl.nets.tying import regular_rep, trivial_rep
 
 __all__ = [
     "ACTIVATIONS",
+    "INITS",
     "KINDS",
     "MLP",
     "ActorCritic",
@@ -22,6 +23,7 @@ __all__ = [
     "EquivariantPolicy",
     "InvariantMLP",
     "MLPPolicy",
+    "STD_PARAMS",
     "count_params",
     "distribution",
     "export_dense",

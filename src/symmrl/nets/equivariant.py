@@ -17,7 +17,9 @@ explicit two-stream form is C2-only. Hidden layers carry ``width/|G|`` copies of
 regular representation, a pure permutation, so pointwise activations commute with it.
 
 Init: each free parameter is drawn like the lecun-normal entry of a dense layer of the
-same width, with the fan-in corrected for the entries forced to zero in its output unit.
+same width, with the fan-in corrected for the entries forced to zero in its output unit
+(``weight_init="torch"``: uniform with a third of that variance, and uniform biases, as PyTorch's
+``nn.Linear``).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from symmrl.nets.mlp import MLP, get_activation
+from symmrl.nets.mlp import MLP, check_init, dense_inits, get_activation
 from symmrl.nets.tying import Tying, regular_rep, trivial_rep, tying
 from symmrl.symmetry import Rep, SignedPerm, as_rep
 
@@ -47,12 +49,21 @@ __all__ = [
 _TRUNC_STD = 0.87962566103423978  # std of a unit normal truncated to [-2, 2] (lecun_normal)
 
 
-def _free_init(scale: np.ndarray) -> Callable:
-    def init(key, shape, dtype=jnp.float32):
-        z = jax.random.truncated_normal(key, -2.0, 2.0, shape, dtype) / _TRUNC_STD
-        return z * jnp.asarray(scale, dtype)
+def _free_init(scale: np.ndarray, init: str = "lecun", gain: float = 1.0) -> Callable:
+    """Each free parameter drawn like one entry of the dense layer (std ``scale``):
+    truncated normal for ``lecun``; for ``torch``, uniform in ±scale (a third of the
+    variance, as PyTorch's ``nn.Linear`` against lecun). ``gain`` multiplies the draw."""
+    check_init(init)
 
-    return init
+    def draw(key, shape, dtype=jnp.float32):
+        if init == "lecun":
+            z = jax.random.truncated_normal(key, -2.0, 2.0, shape, dtype) / _TRUNC_STD
+        else:
+            z = jax.random.uniform(key, shape, dtype, -1.0, 1.0)
+        z = z * jnp.asarray(scale, dtype)
+        return z if gain == 1.0 else z * gain
+
+    return draw
 
 
 def _expand(theta: jax.Array, t: Tying) -> jax.Array:
@@ -65,17 +76,23 @@ class EquivariantDense(nn.Module):
     """An affine map ``[..., in_rep.size] -> [..., out_rep.size]`` equivariant for every θ.
 
     Params: ``kernel_free [n_free]`` and ``bias_free [n_bias]`` (the bias is ρ_out-invariant).
+    ``weight_init`` (``lecun`` or ``torch``, see `symmrl.nets.INITS`) and ``scale`` (multiplies
+    the kernel's draw) shape only the initial values; equivariance holds for every θ.
     """
 
     in_rep: Rep
     out_rep: Rep
+    weight_init: str = "lecun"
+    scale: float = 1.0
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         kt = tying(self.out_rep, self.in_rep)
         bt = tying(self.out_rep, trivial_rep(self.out_rep.group, 1))
-        theta_w = self.param("kernel_free", _free_init(kt.init_scale), (kt.n_free,))
-        theta_b = self.param("bias_free", nn.initializers.zeros_init(), (bt.n_free,))
+        theta_w = self.param("kernel_free", _free_init(kt.init_scale, self.weight_init, self.scale),
+                             (kt.n_free,))
+        _, b_init = dense_inits(self.weight_init, self.in_rep.size)
+        theta_b = self.param("bias_free", b_init, (bt.n_free,))
         kernel = _expand(theta_w, kt).astype(x.dtype)
         bias = _expand(theta_b, bt)[0].astype(x.dtype)
         return x @ kernel + bias
@@ -111,12 +128,14 @@ def _check_input(x: jax.Array, rep: Rep, who: str) -> None:
         )
 
 
-def _stack(x: jax.Array, reps: Sequence[Rep], activation: str | Callable) -> jax.Array:
+def _stack(x: jax.Array, reps: Sequence[Rep], activation: str | Callable,
+           weight_init: str = "lecun", out_scale: float = 1.0) -> jax.Array:
     """Builds the layers in the caller's compact scope, so params are ``layer_i``."""
     act = get_activation(activation)
     n = len(reps) - 1
     for i in range(n):
-        x = EquivariantDense(reps[i], reps[i + 1], name=f"layer_{i}")(x)
+        scale = out_scale if i == n - 1 else 1.0
+        x = EquivariantDense(reps[i], reps[i + 1], weight_init, scale, name=f"layer_{i}")(x)
         if i < n - 1:
             x = act(x)
     return x
@@ -130,12 +149,16 @@ class EquivariantMLP(nn.Module):
       out_rep: a `Rep` of the same group (or a `SignedPerm` for C2).
       hidden: hidden widths, each a multiple of |G|.
       activation: a pointwise activation name or callable.
+      weight_init: ``lecun`` or ``torch`` (see `symmrl.nets.INITS`).
+      out_scale: multiplies the last layer's kernel at init.
     """
 
     in_rep: Rep | SignedPerm
     out_rep: Rep | SignedPerm
     hidden: Sequence[int]
     activation: str | Callable = "elu"
+    weight_init: str = "lecun"
+    out_scale: float = 1.0
 
     @nn.nowrap
     def reps(self) -> list[Rep]:
@@ -145,7 +168,7 @@ class EquivariantMLP(nn.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         reps = self.reps()
         _check_input(x, reps[0], "EquivariantMLP")
-        return _stack(x, reps, self.activation)
+        return _stack(x, reps, self.activation, self.weight_init, self.out_scale)
 
 
 class InvariantMLP(nn.Module):
@@ -158,6 +181,7 @@ class InvariantMLP(nn.Module):
     in_rep: Rep | SignedPerm
     hidden: Sequence[int]
     activation: str | Callable = "elu"
+    weight_init: str = "lecun"
 
     @nn.nowrap
     def reps(self) -> list[Rep]:
@@ -168,7 +192,7 @@ class InvariantMLP(nn.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         reps = self.reps()
         _check_input(x, reps[0], "InvariantMLP")
-        return _stack(x, reps, self.activation)[..., 0]
+        return _stack(x, reps, self.activation, self.weight_init)[..., 0]
 
 
 def equivariant_counts(module: EquivariantMLP | InvariantMLP) -> tuple[int, int]:

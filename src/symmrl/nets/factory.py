@@ -22,8 +22,8 @@ from symmrl.nets.equivariant import (
     equivariant_counts,
     export_dense,
 )
-from symmrl.nets.mlp import MLP
-from symmrl.nets.policy import EquivariantPolicy, MLPPolicy
+from symmrl.nets.mlp import MLP, check_init
+from symmrl.nets.policy import EquivariantPolicy, MLPPolicy, std_param_name
 from symmrl.symmetry import MDPSymmetry
 
 __all__ = ["KINDS", "ActorCritic", "count_params", "make_actor_critic", "param_counts"]
@@ -40,7 +40,8 @@ class ActorCritic:
       actor: ``obs [..., O] -> (mean [..., A], log_std [A])``.
       critic: ``critic_obs [..., C] -> value`` (``[..., 1]`` for "mlp", ``[...]`` else).
       symmetry: the env's `MDPSymmetry` (sizes; reps for "equivariant").
-      actor_hidden, critic_hidden, activation, init_std: as given to the factory.
+      actor_hidden, critic_hidden, activation, init_std, std_param, weight_init,
+        actor_out_scale: as given to the factory.
     """
 
     kind: str
@@ -51,6 +52,9 @@ class ActorCritic:
     critic_hidden: tuple[int, ...]
     activation: str | Callable
     init_std: float
+    std_param: str = "log"
+    weight_init: str = "lecun"
+    actor_out_scale: float = 1.0
 
     @property
     def obs_size(self) -> int:
@@ -92,7 +96,8 @@ class ActorCritic:
         """
         dense_ac = make_actor_critic(
             "mlp", self.symmetry, self.actor_hidden, self.critic_hidden,
-            self.activation, self.init_std,
+            self.activation, self.init_std, std_param=self.std_param, weight_init=self.weight_init,
+            actor_out_scale=self.actor_out_scale,
         )
         if self.kind == "mlp":
             return self, params
@@ -100,9 +105,10 @@ class ActorCritic:
             self.actor.mean_module(), {"params": params["actor"]["params"]["mean"]}
         )
         orbit, _ = self.actor.action_orbits()
-        log_std = jnp.asarray(np.asarray(params["actor"]["params"]["log_std_free"])[orbit])
+        tied, name = std_param_name(self.std_param, True), std_param_name(self.std_param, False)
+        std = jnp.asarray(np.asarray(params["actor"]["params"][tied])[orbit])
         _, critic_vars = export_dense(self.critic, params["critic"])
-        actor_vars = {"params": {"mean": mean_vars["params"], "log_std": log_std}}
+        actor_vars = {"params": {"mean": mean_vars["params"], name: std}}
         return dense_ac, {"actor": actor_vars, "critic": critic_vars}
 
 
@@ -113,6 +119,10 @@ def make_actor_critic(
     critic_hidden: Sequence[int],
     activation: str | Callable = "elu",
     init_std: float = 1.0,
+    *,
+    std_param: str = "log",
+    weight_init: str = "lecun",
+    actor_out_scale: float = 1.0,
 ) -> ActorCritic:
     """Builds the actor-critic of one kind for an env's symmetry.
 
@@ -124,25 +134,37 @@ def make_actor_critic(
       actor_hidden, critic_hidden: hidden widths, e.g. ``(512, 256, 128)``.
       activation: a pointwise activation name (see `symmrl.nets.ACTIVATIONS`) or callable.
       init_std: the initial action std.
+      std_param: ``"log"`` (the parameter is log σ) or ``"raw"`` (σ itself, clamped at
+        1e-3, as rsl_rl); see `symmrl.nets.policy.STD_PARAMS`.
+      weight_init: ``"lecun"`` or ``"torch"`` (PyTorch's ``nn.Linear`` default, as the
+        reference), for every layer of both nets; see `symmrl.nets.INITS`.
+      actor_out_scale: multiplies the initial kernel of the actor's mean output layer
+        (e.g. 0.01: near-zero initial means).
 
     Raises:
-      ValueError: for an unknown ``kind`` or (equivariant) a width not a multiple of |G|.
+      ValueError: for an unknown ``kind``, ``std_param`` or ``weight_init``, or (equivariant) a
+        width not a multiple of |G|.
     """
     actor_hidden, critic_hidden = tuple(actor_hidden), tuple(critic_hidden)
+    std_param_name(std_param, False)  # fail now on a bad name
+    check_init(weight_init)
     if kind == "mlp":
-        actor = MLPPolicy(actor_hidden, symmetry.action.size, activation, init_std)
-        critic = MLP(critic_hidden, 1, activation)
+        actor = MLPPolicy(actor_hidden, symmetry.action.size, activation, init_std, std_param,
+                          weight_init, actor_out_scale)
+        critic = MLP(critic_hidden, 1, activation, weight_init)
     elif kind == "equivariant":
         actor = EquivariantPolicy(
-            symmetry.obs, symmetry.action, actor_hidden, activation, init_std
+            symmetry.obs, symmetry.action, actor_hidden, activation, init_std, std_param,
+            weight_init, actor_out_scale,
         )
-        critic = InvariantMLP(symmetry.critic_obs, critic_hidden, activation)
+        critic = InvariantMLP(symmetry.critic_obs, critic_hidden, activation, weight_init)
         actor.mean_module().reps()  # fail now, not at init, on a bad width
         critic.reps()
     else:
         raise ValueError(f"unknown network kind {kind!r}; choose one of: {', '.join(KINDS)}")
     return ActorCritic(
-        kind, actor, critic, symmetry, actor_hidden, critic_hidden, activation, init_std
+        kind, actor, critic, symmetry, actor_hidden, critic_hidden, activation, init_std,
+        std_param, weight_init, actor_out_scale,
     )
 
 

@@ -8,7 +8,12 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-__all__ = ["ACTIVATIONS", "MLP", "get_activation"]
+__all__ = ["ACTIVATIONS", "INITS", "MLP", "dense_inits", "get_activation"]
+
+INITS = ("lecun", "torch")
+"""Weight initialisations: ``lecun`` (flax's default: lecun-normal kernels, zero biases)
+and ``torch`` (PyTorch's ``nn.Linear`` default, as the reference's rsl_rl nets: kernel and
+bias uniform in ±1/sqrt(fan_in), i.e. a third of lecun's kernel variance)."""
 
 ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
     "elu": jax.nn.elu,
@@ -37,28 +42,60 @@ def get_activation(activation: str | Callable) -> Callable[[jax.Array], jax.Arra
         ) from None
 
 
+def check_init(init: str) -> str:
+    """Validates an initialisation name, with an error that lists the allowed ones."""
+    if init not in INITS:
+        raise ValueError(f"unknown init {init!r}; choose one of: {', '.join(INITS)}")
+    return init
+
+
+def _scaled(fn: Callable, scale: float) -> Callable:
+    if scale == 1.0:
+        return fn
+    return lambda key, shape, dtype=jnp.float32: fn(key, shape, dtype) * scale
+
+
+def dense_inits(init: str, fan_in: int, scale: float = 1.0) -> tuple[Callable, Callable]:
+    """``(kernel_init, bias_init)`` of a dense layer with ``fan_in`` inputs.
+
+    ``scale`` multiplies the kernel's draw (e.g. 0.01 for a near-zero output layer).
+    """
+    if check_init(init) == "lecun":
+        return _scaled(nn.initializers.lecun_normal(), scale), nn.initializers.zeros_init()
+    bound = 1.0 / max(fan_in, 1) ** 0.5
+    uniform = lambda key, shape, dtype=jnp.float32: jax.random.uniform(
+        key, shape, dtype, -bound, bound)
+    return _scaled(uniform, scale), uniform
+
+
 class MLP(nn.Module):
     """A dense MLP ``[..., in] -> [..., out_size]``; no activation after the last layer.
 
     Layers are named ``dense_0 .. dense_L`` (``kernel [in, out]``, ``bias [out]``), the
-    layout the equivariant nets export to. Kernels are lecun-normal, biases zero.
+    layout the equivariant nets export to.
 
     Attributes:
       hidden: hidden widths, e.g. ``(512, 256, 128)``.
       out_size: output width.
       activation: a name from `ACTIVATIONS` or a callable.
+      weight_init: a name from `INITS` (default ``lecun``: lecun-normal kernels, zero biases).
+      out_scale: multiplies the last layer's kernel at init.
     """
 
     hidden: Sequence[int]
     out_size: int
     activation: str | Callable = "elu"
+    weight_init: str = "lecun"
+    out_scale: float = 1.0
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         act = get_activation(self.activation)
         widths = (*tuple(self.hidden), self.out_size)
         for i, w in enumerate(widths):
-            x = nn.Dense(w, name=f"dense_{i}")(x)
+            scale = self.out_scale if i == len(widths) - 1 else 1.0
+            k_init, b_init = dense_inits(self.weight_init, x.shape[-1], scale)
+            x = nn.Dense(w, kernel_init=k_init, bias_init=b_init, name=f"dense_{i}")(x)
             if i < len(widths) - 1:
                 x = act(x)
         return x

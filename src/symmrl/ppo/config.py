@@ -24,6 +24,9 @@ Variant = Literal["ppo", "aug", "eqic"]
 LRSchedule = Literal["fixed", "adaptive"]
 Activation = Literal["elu", "relu", "tanh", "silu"]
 PermutationMode = Literal["update", "epoch"]
+StdParam = Literal["log", "raw"]
+WeightInit = Literal["lecun", "torch"]
+AugMode = Literal["minibatch", "reference"]
 
 
 class VariantSpec(NamedTuple):
@@ -78,6 +81,11 @@ class PPOConfig:
     pi_old(g.a|g.s) / pi_old(a|s), truncated at this (decoupled PPO; null: weight 1). An
     asymmetric policy puts g.a far in the tail of pi_old(.|g.s); unweighted, those
     samples dominate the gradient."""
+    aug_mode: AugMode = "minibatch"
+    """aug only: 'minibatch' (each minibatch holds its mirror images, evaluated by the
+    rollout policy: pi_old(g.a|g.s), V_old(g.s), weighted by aug_weight_max) or 'reference'
+    (as the reference's ppo_augment.py: mirrored copies whose old log-prob, value,
+    advantage and return are copied from the original sample, weight 1)."""
     aug_weight_norm: bool = False
     """aug only: self-normalise the weighted surrogate over the minibatch's copies
     (sum w*term / sum w). Off: mean over all copies, so discounted mirrored samples dilute
@@ -104,8 +112,21 @@ class PPOConfig:
     """Hidden activation."""
     init_std: float = 1.0
     """Initial policy standard deviation (state independent)."""
+    std_param: StdParam = "log"
+    """The std's parameter: 'log' (log sigma) or 'raw' (sigma itself, clamped >= 1e-3, as
+    rsl_rl and the reference; under Adam it anneals 1/sigma times faster below sigma = 1)."""
+    weight_init: WeightInit = "lecun"
+    """Initial weights of every layer: 'lecun' (flax's default: lecun-normal kernels, zero
+    biases) or 'torch' (PyTorch's nn.Linear default, as the reference: kernels and biases
+    uniform in +-1/sqrt(fan_in); initial action means vary about 6x less across states)."""
+    actor_out_scale: float = 1.0
+    """Multiplies the initial kernel of the actor's output layer (e.g. 0.01: near-zero
+    initial action means)."""
+    normalize_obs: bool = True
+    """Normalise actor and critic observations with running (mirror-symmetric) statistics,
+    clipped to +-obs_clip; false: the raw observations, unclipped (as the reference)."""
     obs_clip: float = 10.0
-    """Clip normalised observations to +-obs_clip."""
+    """Clip normalised observations to +-obs_clip (unused when normalize_obs is false)."""
     random_episode_start: bool = True
     """Start training with random elapsed episode steps, so time-limit resets are spread out."""
 
@@ -121,7 +142,7 @@ class PPOConfig:
                 f"divisible by num_minibatches = {self.num_minibatches}"
             )
         for name in ("learning_rate", "desired_kl", "max_grad_global_norm", "init_std",
-                     "obs_clip", "adam_eps"):
+                     "obs_clip", "adam_eps", "actor_out_scale"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.aug_weight_max is not None and not self.aug_weight_max > 0.0:
@@ -143,6 +164,9 @@ class PPOConfig:
         _check_choice("lr_schedule", self.lr_schedule, LRSchedule)
         _check_choice("activation", self.activation, Activation)
         _check_choice("permutation", self.permutation, PermutationMode)
+        _check_choice("std_param", self.std_param, StdParam)
+        _check_choice("weight_init", self.weight_init, WeightInit)
+        _check_choice("aug_mode", self.aug_mode, AugMode)
 
     @property
     def batch_size(self) -> int:

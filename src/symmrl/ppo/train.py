@@ -35,6 +35,7 @@ from symmrl.ppo.losses import (
     Batch,
     GroupArrays,
     LossCoefs,
+    act_on,
     adapt_learning_rate,
     augmented_loss,
     behavior_weight,
@@ -66,7 +67,8 @@ class Trainer:
         self.symmetry = env.symmetry
         self.ac = make_actor_critic(
             self.spec.nets, self.symmetry, cfg.actor_hidden, cfg.critic_hidden,
-            cfg.activation, cfg.init_std,
+            cfg.activation, cfg.init_std, std_param=cfg.std_param,
+            weight_init=cfg.weight_init, actor_out_scale=cfg.actor_out_scale,
         )
         self.group = GroupArrays.from_symmetry(self.symmetry)
         self.tx = optax.chain(
@@ -79,20 +81,24 @@ class Trainer:
 
     # ------------------------------------------------------------------ networks
 
+    def _normalize(self, stats, x):
+        if not self.cfg.normalize_obs:
+            return x
+        return normalize(stats, x, self.cfg.obs_clip)
+
     def policy_fn(self, obs_stats):
         """``(params, obs) -> (mean, log_std)`` with the actor's normaliser applied."""
 
         def policy(params, obs):
-            return self.ac.actor_apply(params["actor"], normalize(obs_stats, obs,
-                                                                  self.cfg.obs_clip))
+            return self.ac.actor_apply(params["actor"], self._normalize(obs_stats, obs))
         return policy
 
     def value_fn(self, critic_stats):
         """``(params, critic_obs) -> value`` with the critic's normaliser applied."""
 
         def value(params, critic_obs):
-            return self.ac.critic_apply(params["critic"], normalize(critic_stats, critic_obs,
-                                                                    self.cfg.obs_clip))
+            return self.ac.critic_apply(params["critic"],
+                                        self._normalize(critic_stats, critic_obs))
         return value
 
     # ------------------------------------------------------------------ init
@@ -140,6 +146,10 @@ class Trainer:
         truncated behaviour correction π_old(g·a|g·s) / π_old(a|s) for g
         (`PPOConfig.aug_weight_max`, `losses.behavior_weight`); without augmentation it
         stays None (no weighting).
+
+        ``aug_mode="reference"`` builds the mirrored copies as the reference's
+        ``ppo_augment.py`` stores them: old log-prob and value copied from the original
+        sample, old mean mirrored (ρ_A μ) and old std permuted (|ρ_A| σ), weight 1.
         """
         if not self.spec.augment:  # one image; no weights (all 1)
             return Batch(*(x if x is None or name in _SHARED else x[None]
@@ -147,9 +157,25 @@ class Trainer:
         # only g ≠ e is evaluated: element 0 of the group is the identity (GroupArrays)
         others = jax.tree.map(lambda x: x[1:], self.group)
         obs_g, cobs_g, act_g = mirror_inputs(others, flat.obs, flat.critic_obs, flat.action)
+        first = lambda x, g: jnp.concatenate([x[None], g])
+        if self.cfg.aug_mode == "reference":
+            n_g = others.order
+            copy = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))
+            mean = jax.vmap(lambda p, sg: act_on(flat.old_mean, p, sg))(
+                others.action_perm, others.action_sign)
+            log_std = jax.vmap(lambda p: act_on(flat.old_log_std, p, jnp.ones_like(
+                flat.old_log_std[0])))(others.action_perm)
+            return flat._replace(
+                obs=first(flat.obs, obs_g), critic_obs=first(flat.critic_obs, cobs_g),
+                action=first(flat.action, act_g),
+                weight=jnp.ones((n_g + 1, *flat.advantage.shape), flat.advantage.dtype),
+                old_mean=first(flat.old_mean, mean),
+                old_log_std=first(flat.old_log_std, log_std),
+                old_log_prob=first(flat.old_log_prob, copy(flat.old_log_prob)),
+                old_value=first(flat.old_value, copy(flat.old_value)),
+            )
         mean, log_std, logp, v = jax.vmap(
             lambda o, c, a: old_outputs(params, policy, value, o, c, a))(obs_g, cobs_g, act_g)
-        first = lambda x, g: jnp.concatenate([x[None], g])
         w = behavior_weight(logp, flat.old_log_prob[None], self.cfg.aug_weight_max)
         return flat._replace(
             obs=first(flat.obs, obs_g), critic_obs=first(flat.critic_obs, cobs_g),
@@ -228,12 +254,19 @@ class Trainer:
             update=state.update + 1,
         )
         metrics = {k: v.mean() for k, v in aux.items()}
+        metrics["loss/approx_kl_last"] = aux["loss/approx_kl"].reshape(-1)[-1]
         if self.spec.augment:  # the mean behaviour weight of the mirrored samples
             metrics["aug/mirror_weight"] = groups.weight[1:].mean()
+        if cfg.normalize_obs:  # how often the normaliser's clip bites, per coordinate
+            z = (n_obs - state.obs_stats.mean) / jnp.sqrt(jnp.maximum(state.obs_stats.var,
+                                                                      1e-8))
+            metrics["obs/clip_fraction"] = jnp.mean(jnp.abs(z) > cfg.obs_clip)
+            metrics["obs/clip_fraction_max"] = jnp.max(jnp.mean(jnp.abs(z) > cfg.obs_clip, 0))
         metrics.update(episode_stats(tr))
         metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()})
         metrics.update({
             "rollout/reward": tr.reward.mean(),
+            "rollout/positive_reward_frac": jnp.mean(tr.reward > 0),
             "rollout/value": tr.value.mean(),
             "rollout/advantage_raw_std": adv.std(),
             "opt/learning_rate": lr,
