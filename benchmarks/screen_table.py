@@ -16,7 +16,8 @@ import math
 import os
 
 DEFAULT = ("episode/length", "episode/return", "env/eval/upright", "env/eval/heading_error",
-           "policy/std", "loss/approx_kl", "opt/learning_rate", "sps")
+           "eval/left/heading_error", "eval/right/heading_error", "eval/left/upright_frac",
+           "policy/std", "loss/approx_kl", "opt/learning_rate", "obs/clip_fraction_max", "sps")
 
 
 def _f(x: str) -> float:
@@ -40,7 +41,10 @@ def summary(run: str, metrics) -> list[str]:
                  if _f(r.get("env/eval/upright")) > 0.02), math.nan)
     best = max((_f(r.get("env/eval/upright")) for r in rows), default=math.nan)
     out = [name, f"{_f(last['env_steps']) / 1e6:.1f}M", f"{rose / 1e6:.1f}M", f"{best:.3f}"]
-    out += [f"{_f(last.get(m)):.4g}" for m in metrics]
+    # a metric logged only on some rows (the evaluation): its latest logged value
+    latest = lambda m: next((_f(r.get(m)) for r in reversed(rows)
+                             if not math.isnan(_f(r.get(m)))), math.nan)
+    out += [f"{latest(m):.4g}" for m in metrics]
     return out
 
 

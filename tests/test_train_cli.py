@@ -115,26 +115,6 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert "cannot change ppo" in _flat(capsys.readouterr().err)
 
 
-def test_episode_metrics_hand_worked():
-    # 1 env, 6 steps of dt = 1 s: episode A = steps 1..3 (truncated), B = 1..3 (terminated)
-    he = np.array([[9.0], [1.0], [3.0], [9.0], [2.0], [4.0]])
-    power = np.array([[1.0], [1.0], [2.0], [0.0], [3.0], [3.0]])
-    speed = np.array([[0.5], [0.5], [1.0], [1.0], [1.0], [1.0]])
-    upright = np.array([[1.0], [1.0], [1.0], [0.0], [1.0], [1.0]])
-    step = np.array([[1], [2], [3], [1], [2], [3]])
-    done = np.array([[0], [0], [1], [0], [0], [1]], float)
-    term = np.array([[0], [0], [0], [0], [0], [1]], float)
-    m = ev.episode_metrics({"eval/heading_error": he, "eval/pos_power": power,
-                            "eval/speed_xy": speed, "eval/upright": upright},
-                           step, done, term, dt=1.0, settle_s=2.0)
-    assert m["episodes"] == 2
-    np.testing.assert_allclose(m["heading_error"], (2.0 + 3.0) / 2)  # means of (1,3), (2,4)
-    np.testing.assert_allclose(m["cot"], (4.0 / 2.0 + 6.0 / 3.0) / 2)
-    np.testing.assert_allclose(m["upright_frac"], (1.0 + 2.0 / 3.0) / 2)
-    np.testing.assert_allclose(m["terminated_frac"], 0.5)
-    np.testing.assert_allclose(ev.rsi(0.3, 0.2), 0.4)
-
-
 @pytest.mark.slow
 def test_stand_turn_cli_smoke(tmp_path):
     argv = ["--task", "stand_turn", "--variant", "eqic", "--total-steps", "192",

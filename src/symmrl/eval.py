@@ -1,24 +1,19 @@
-"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy with the paper's metrics.
+"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy with the paper's protocol.
 
-stand_turn (spec §6, paper Table): the policy acts deterministically (the mean) in
-``make("stand_turn", num_envs=N, eval_turn=±π/2)`` (vx = vy = 0, heading = initial ± π/2,
-no pushes, no curricula); left is +π/2 (counter-clockwise), right −π/2. The right side's
-episodes start at gait phase 0.5 (``--mirrored-start``, on by default), the mirror image
-of the left side's 0: the gait clock's mirror is a half-period shift, so with both sides
-at 0 (the reference) they are not mirror images, and an exactly equivariant policy shows
-a left/right difference. Per complete episode, from the task's per-step ``state.metrics``:
+The task's `symmrl.evaluation.EvalProtocol` (from `symmrl.envs.registry.protocol`) names
+its conditions (for stand_turn: left and right π/2 turns, the right at the mirrored gait
+phase; see `symmrl.envs.stand_turn_eval`), the per-step metrics to sum per episode and how
+to reduce them; mirror-image condition pairs also get their symmetry index RSI =
+2|X_b − X_a| / (X_a + X_b). Tasks without a protocol get the mean deterministic return.
 
-* heading error (rad) = mean over the episode's steps with t ≥ ``settle_s`` of
-  ``eval/heading_error`` = |wrap(h_cmd − h)| (``--settle-s 0``: the whole episode);
-* cost of transport = Σ_t ``eval/pos_power`` / Σ_t ``eval/speed_xy``, where pos_power is
-  Σ_sim-substeps Σ_12 joints [τ·q̇]⁺ (the paper's definition, "J·s/m");
-* upright fraction = mean of ``eval/upright`` (upright cosine > 0.9);
-* terminated fraction.
-
-Metrics are averaged over episodes, then the symmetry index RSI = 2|X_R − X_L|/(X_R + X_L)
-compares the two sides. With several seeds each is evaluated and mean ± std reported.
-Other tasks get the mean deterministic episode return. Results are printed as a table
-and written to ``RUN_DIR/eval.json``.
+The whole evaluation of one condition and seed is one jitted program
+(`symmrl.evaluation.collect`): the policy's mean action, every env running until it has
+finished ``discard + episodes`` episodes, per-episode sums kept on the device. The
+defaults follow the device: on a GPU the paper's protocol, 2000 envs × 10 episodes per
+condition with each env's first episode discarded (as the reference's ``test.py``); on a
+CPU 64 envs × 1 episode, none discarded, with a line that says so. Results are printed as
+a table and written to ``RUN_DIR/eval.json`` (NaN as ``null``, with the reason in
+``notes``).
 """
 
 from __future__ import annotations
@@ -28,16 +23,21 @@ import json
 import math
 import os
 import sys
+import time
 from typing import Any
 
 import jax
-import jax.numpy as jnp
-import numpy as np
 import tyro
 import yaml
 
 from symmrl import compile_cache
+from symmrl.evaluation import rsi  # noqa: F401  (re-exported: symmrl.eval.rsi)
 from symmrl.ppo.checkpoint import restore_portable
+
+PAPER = {"num_envs": 2000, "episodes": 10, "discard": 1}
+"""The paper's protocol (reference ``test.py``): envs, counted episodes, discarded first."""
+CPU = {"num_envs": 64, "episodes": 1, "discard": 0}
+"""The CPU defaults: a smaller protocol that finishes in minutes."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,18 +46,23 @@ class EvalCLI:
 
     run: str
     """Run directory (holds policy/ and config.yaml)."""
-    num_envs: int = 256
-    """Parallel evaluation envs per side (the reference uses 2000)."""
-    episodes: int = 2
-    """Episode lengths of simulation per env; only complete episodes count."""
-    settle_s: float = 5.0
-    """Heading error counts steps at t >= settle_s seconds of each episode (0: all)."""
+    num_envs: int | None = None
+    """Parallel evaluation envs per condition (default: 2000, the paper's, on a GPU; 64 on
+    a CPU)."""
+    episodes: int | None = None
+    """Counted episodes per env (default: 10 on a GPU, as the paper; 1 on a CPU)."""
+    discard: int | None = None
+    """Leading episodes per env not counted (default: 1 on a GPU, as the reference's
+    test.py; 0 on a CPU)."""
+    settle_s: float | None = None
+    """Settled metrics (stand_turn's heading_error) count steps at t >= settle_s seconds
+    of each episode (default: the task protocol's, 5 s for stand_turn; 0: all steps)."""
     turn: float = math.pi / 2
-    """Commanded turn, rad: left = +turn, right = -turn."""
+    """Tasks with mirrored turn conditions (stand_turn): left = +turn, right = -turn, rad."""
     mirrored_start: bool = True
-    """Start the right turns at gait phase 0.5, the mirror image of the left turns' 0, so
-    the two sides' start distributions are mirror images and RSI measures the policy
-    (False: both at the reference's phase 0, which is not a mirror pair)."""
+    """stand_turn: start the right turns at gait phase 0.5, the mirror image of the left
+    turns' 0, so the two sides' start distributions are mirror images and RSI measures the
+    policy (False: both at the reference's phase 0, which is not a mirror pair)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML) on top of the run's own, e.g.
     ``--env physics=reference`` evaluates a policy trained with ``physics=fast`` in the
@@ -71,57 +76,27 @@ class EvalCLI:
 
     def __post_init__(self):
         for name in ("num_envs", "episodes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.settle_s < 0:
+            v = getattr(self, name)
+            if v is not None and v < 1:
+                raise ValueError(f"{name} must be >= 1, got {v}")
+        if self.discard is not None and self.discard < 0:
+            raise ValueError(f"discard must be >= 0, got {self.discard}")
+        if self.settle_s is not None and self.settle_s < 0:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
 
 
-def rsi(x_right: float, x_left: float) -> float:
-    """Symmetry index 2|X_R − X_L| / (X_R + X_L) (a fraction; ×100 for percent)."""
-    return 2.0 * abs(x_right - x_left) / (x_right + x_left)
-
-
-def episode_metrics(metrics: dict[str, np.ndarray], step_in_ep: np.ndarray, done: np.ndarray,
-                    terminated: np.ndarray, dt: float, settle_s: float) -> dict[str, float]:
-    """Per-episode stand_turn metrics averaged over complete episodes.
-
-    Args:
-      metrics: ``eval/heading_error``, ``eval/pos_power``, ``eval/speed_xy``,
-        ``eval/upright``, each ``[T, B]``.
-      step_in_ep: ``[T, B]`` 1-based step index within the episode.
-      done, terminated: ``[T, B]`` episode ended at t / by termination.
-      dt: policy step, s.
-      settle_s: heading error ignores steps before this time.
-    """
-    T, B = done.shape
-    done = done > 0
-    ep = np.concatenate([np.zeros((1, B), int), np.cumsum(done, 0)[:-1]], 0)  # episode id
-    n_ep = int(ep.max()) + 1
-    flat = lambda x: np.asarray(x, np.float64).reshape(-1)
-    idx = (ep * B + np.arange(B)[None]).reshape(-1)
-
-    def per_ep(x):
-        out = np.zeros(n_ep * B)
-        np.add.at(out, idx, flat(x))
-        return out
-
-    settled = (step_in_ep * dt >= settle_s).astype(np.float64)
-    he_sum, he_n = per_ep(metrics["eval/heading_error"] * settled), per_ep(settled)
-    power, speed = per_ep(metrics["eval/pos_power"]), per_ep(metrics["eval/speed_xy"])
-    upright, steps = per_ep(metrics["eval/upright"]), per_ep(np.ones((T, B)))
-    complete = per_ep(done) > 0
-    term = per_ep(terminated * done) > 0
-    has_he = complete & (he_n > 0)
-    return {
-        "heading_error": float(np.mean(he_sum[has_he] / he_n[has_he])) if has_he.any() else math.nan,
-        "cot": float(np.mean(power[complete] / np.maximum(speed[complete], 1e-9)))
-        if complete.any() else math.nan,
-        "upright_frac": float(np.mean(upright[complete] / steps[complete]))
-        if complete.any() else math.nan,
-        "terminated_frac": float(np.mean(term[complete])) if complete.any() else math.nan,
-        "episodes": int(complete.sum()),
-    }
+def protocol_size(args: EvalCLI, platform: str | None = None) -> tuple[dict[str, int], str]:
+    """``({num_envs, episodes, discard}, note)``: the flags, else the device's defaults."""
+    platform = platform or jax.default_backend()
+    base = CPU if platform == "cpu" else PAPER
+    size = {k: base[k] if getattr(args, k) is None else getattr(args, k) for k in base}
+    note = ""
+    if size != PAPER:
+        note = (f"protocol: {size['num_envs']} envs x {size['episodes']} episode(s) per "
+                f"condition, {size['discard']} discarded; the paper's is 2000 x 10 with 1 "
+                f"discarded" + (" (the CPU defaults; pass --num-envs 2000 --episodes 10 "
+                                "--discard 1 for the paper's)" if platform == "cpu" else ""))
+    return size, note
 
 
 def load_policy_dir(run_dir: str) -> tuple[dict, dict]:
@@ -162,88 +137,79 @@ def seed_slice(tree: Any, meta: dict, s: int) -> Any:
     return jax.tree.map(lambda x: x[s], tree) if seeds > 1 else tree
 
 
-def _rollout_fn(env, meta: dict, steps: int):
-    from symmrl.ppo.rollout import rollout
+def task_protocol(task: str, args: EvalCLI, overrides: dict[str, Any]):
+    """The task's protocol, given the CLI's options it accepts (e.g. ``turn``)."""
+    from symmrl.envs.registry import protocol
+    from symmrl.evaluation import build_protocol
 
-    act = make_policy(meta, env)
-
-    def go(tree, key):
-        value = lambda p, c: jnp.zeros(c.shape[:-1])
-        k_reset, k_roll = jax.random.split(key)
-        s0 = env.reset(k_reset)
-        _, tr = rollout(env, act, value, tree, s0, k_roll, steps, deterministic=True)
-        return tr
-
-    return jax.jit(go)
+    return build_protocol(protocol(task), turn=args.turn, mirrored_start=args.mirrored_start,
+                          init_clock=float(overrides.get("init_clock", 0.0)))
 
 
-def evaluate(args: EvalCLI) -> dict[str, Any]:
-    """Runs the evaluation; returns the JSON-able results."""
+def evaluate(args: EvalCLI, log=print) -> dict[str, Any]:
+    """Runs the evaluation; returns the JSON-able results (NaN kept as float NaN)."""
     from symmrl.envs import make
+    from symmrl.evaluation import evaluate_protocol
+    from symmrl.train import parse_overrides
 
     meta, tree = load_policy_dir(args.run)
     task, seeds = meta["task"], int(meta.get("seeds", 1))
-    from symmrl.train import parse_overrides
-
     overrides = {**(meta.get("env") or {}), **parse_overrides(args.env)}
-    sides = {"left": args.turn, "right": -args.turn} if task == "stand_turn" else {"all": None}
-    results: dict[str, Any] = {"task": task, "variant": meta["variant"], "seeds": seeds,
-                               "settings": dataclasses.asdict(args), "env": overrides,
-                               "per_seed": []}
-    per_side: dict[str, list[dict]] = {s: [] for s in sides}
-    for side, turn in sides.items():
-        kw = {**overrides, "eval_turn": turn} if turn is not None else overrides
-        if side == "right" and args.mirrored_start:  # the mirror of phase 0 (left side)
-            kw = {**kw, "init_clock": (float(overrides.get("init_clock", 0.0)) + 0.5) % 1.0}
-        env = make(task, num_envs=args.num_envs, **kw)
-        steps = args.episodes * env.episode_length
-        go = _rollout_fn(env, meta, steps)
-        dt = float(getattr(env.unwrapped, "dt", 1.0))
-        for s in range(seeds):
-            tr = jax.device_get(go(seed_slice(tree, meta, s), jax.random.PRNGKey(args.seed + s)))
-            done = np.maximum(tr.terminated, tr.truncated)
-            if turn is None:
-                n = done.sum()
-                m = {"return": float((tr.episode_return * done).sum() / max(n, 1)),
-                     "episodes": int(n)}
-            else:
-                m = episode_metrics(tr.metrics, tr.episode_length, done, tr.terminated, dt,
-                                    args.settle_s)
-            per_side[side].append(m)
-    summary = {}
-    for side, ms in per_side.items():
-        summary[side] = {k: _mean_std([m[k] for m in ms]) for k in ms[0]}
-    if task == "stand_turn":
-        summary["rsi"] = {
-            k: _mean_std([rsi(r[k], l[k]) for r, l in zip(per_side["right"], per_side["left"],
-                                                           strict=True)])
-            for k in ("heading_error", "cot")}
-    results["summary"] = summary
-    results["per_seed"] = per_side
-    return results
+    proto = task_protocol(task, args, overrides)
+    size, note = protocol_size(args)
+    if note:
+        log(note)
+    make_env = lambda cond: make(task, num_envs=size["num_envs"], **{**overrides, **cond})
+    first = make_env(next(iter(proto.conditions.values())))
+    act = make_policy(meta, first)
+    t0 = time.monotonic()
+    log(f"evaluating {task} / {meta['variant']}: {len(proto.conditions)} condition(s) x "
+        f"{seeds} seed(s); the first compiles (tens of seconds), then each runs "
+        f"{size['num_envs']} envs for up to {size['discard'] + size['episodes']} episode(s)")
+    res = evaluate_protocol(
+        proto, make_env, act, tree, seeds=seeds, episodes=size["episodes"],
+        discard=size["discard"], settle_s=args.settle_s, seed=args.seed,
+        progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"))
+    settle = proto.settle_s if args.settle_s is None else args.settle_s
+    notes = {}
+    for cond, ms in res["summary"].items():
+        for k, v in ms.items():
+            if isinstance(v["mean"], float) and math.isnan(v["mean"]):
+                notes[f"{cond}/{k}"] = proto.notes.get(k.split("/")[-1], "NaN: no valid value")
+    return {"task": task, "variant": meta["variant"], "seeds": seeds,
+            "settings": {**dataclasses.asdict(args), **size, "settle_s": settle},
+            "protocol_note": note, "env": overrides, "summary": res["summary"],
+            "per_seed": res["per_seed"], "notes": notes}
 
 
-def _mean_std(xs: list[float]) -> dict[str, float]:
-    a = np.asarray(xs, np.float64)
-    return {"mean": float(np.mean(a)), "std": float(np.std(a)), "n": len(xs)}
+def to_json(x: Any) -> Any:
+    """NaN and infinities become None (JSON ``null``), recursively."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: to_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_json(v) for v in x]
+    return x
 
 
 def format_table(results: dict[str, Any]) -> str:
-    """A plain-text table: one row per side (and RSI), one column per metric."""
+    """A plain-text table: one row per condition (and RSI), one column per metric."""
     rows = []
     for side, ms in results["summary"].items():
         cells = [f"{k} {v['mean']:.4g}" + (f" ± {v['std']:.2g}" if v["n"] > 1 else "")
                  for k, v in ms.items()]
         rows.append(f"{side:>6} | " + " | ".join(cells))
     head = f"{results['task']} / {results['variant']} ({results['seeds']} seed(s))"
-    return "\n".join([head, *rows])
+    notes = [f"  {k}: {v}" for k, v in results.get("notes", {}).items()]
+    return "\n".join([head, *rows, *notes])
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(EvalCLI, args=argv)
         compile_cache.enable(args.compile_cache)
-        results = evaluate(args)
+        results = evaluate(args, log=lambda line: print(line, file=sys.stderr, flush=True))
     except SystemExit as e:
         return int(e.code or 0)
     except (ValueError, KeyError, NotImplementedError) as e:
@@ -252,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(results))
     path = os.path.join(args.run, args.out)
     with open(path, "w") as f:
-        json.dump(results, f, indent=2)
+        json.dump(to_json(results), f, indent=2, allow_nan=False)
     print(f"saved {path}")
     return 0
 

@@ -205,6 +205,22 @@ def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
             "std_param": cfg.ppo.std_param, "env": dict(cfg.env)}
 
 
+def train_evaluator(cfg: TrainConfig, trainer: Any):
+    """The evaluation during training (`symmrl.evaluation.TrainEvaluator`), or None."""
+    if not cfg.eval_every:
+        return None
+    from symmrl.envs import make
+    from symmrl.envs.registry import protocol
+    from symmrl.evaluation import TrainEvaluator, build_protocol
+
+    proto = build_protocol(protocol(cfg.task),
+                           init_clock=float(cfg.env_overrides.get("init_clock", 0.0)))
+    make_env = lambda cond: make(cfg.task, num_envs=cfg.eval_envs,
+                                 **{**cfg.env_overrides, **cond})
+    return TrainEvaluator(proto, make_env, trainer.policy_fn, every=cfg.eval_every,
+                          episodes=cfg.eval_episodes, seeds=cfg.seeds)
+
+
 def build(cfg: TrainConfig):
     """The env and `Trainer` of a config."""
     from symmrl.envs import make
@@ -236,7 +252,9 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
     with open(os.path.join(run_dir, "config.yaml"), "w") as f:
         yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
     total = cfg.num_updates
-    log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress)
+    evaluator = train_evaluator(cfg, trainer)
+    log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress,
+                    extra_fields=evaluator.names if evaluator else ())
     log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
               f"updates {start}->{total}, {mesh.devices.size} {mesh.devices.flat[0].platform} "
               f"device(s)")
@@ -251,7 +269,10 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
             if k not in runners:
                 runners[k] = parallel.sharded_runner(trainer, k, mesh, state, cfg.seeds)
             state, metrics = runners[k](state)
-            log.log_updates(u, metrics)
+            extra = None
+            if evaluator and (evaluator.due(u, u + k) or u == start):
+                extra = evaluator(state.params, state.obs_stats)
+            log.log_updates(u, metrics, extra)
             ok = finite_seeds(state.params, cfg.seeds)
             if not ok.all():
                 last = ckpt.latest_step()

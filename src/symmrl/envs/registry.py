@@ -19,7 +19,8 @@ from typing import Any
 from symmrl.envs.base import Env
 from symmrl.envs.config import replace_checked
 
-__all__ = ["TaskSpec", "make", "make_config", "names", "register", "temporary_registry"]
+__all__ = ["TaskSpec", "make", "make_config", "names", "protocol", "register",
+           "temporary_registry"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +50,19 @@ _BUILTIN: dict[str, _Lazy] = {
 }
 
 _REGISTRY: dict[str, TaskSpec | _Lazy] = dict(_BUILTIN)
+
+_PROTOCOLS: dict[str, str] = {"stand_turn": "symmrl.envs.stand_turn_eval:eval_protocol"}
+"""Evaluation protocols (``module:factory`` of a `symmrl.evaluation.EvalProtocol`)."""
+
+
+def protocol(name: str) -> Callable[..., Any] | None:
+    """The task's evaluation-protocol factory, or None (the mean return is evaluated)."""
+    _spec(name)  # an unknown task is an error naming the registered ones
+    path = _PROTOCOLS.get(name)
+    if path is None:
+        return None
+    module, fn = path.split(":")
+    return getattr(importlib.import_module(module), fn)
 _resolving: str | None = None  # the built-in task whose module is being imported
 
 

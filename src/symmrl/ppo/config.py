@@ -212,6 +212,14 @@ class TrainConfig:
     """Show a progress bar."""
     compile_cache: str = _compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off): a rerun or --resume of the same program loads its compiled XLA code instead of compiling again."""
+    eval_every: int = 0
+    """Evaluate the task's protocol every this many updates during training (also after
+    the first host call), logged as eval/<condition>/<metric> in metrics.csv and
+    TensorBoard; 0: off."""
+    eval_envs: int = 512
+    """Envs per condition of the evaluation during training."""
+    eval_episodes: int = 1
+    """Counted episodes per env of the evaluation during training (none discarded)."""
     ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     env: Annotated[tuple[tuple[str, Any], ...], tyro.conf.Suppress] = ()
@@ -223,6 +231,12 @@ class TrainConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("eval_envs", "eval_episodes"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.eval_every, int) or self.eval_every < 0:
+            raise ValueError(f"eval_every must be >= 0 (0: off), got {self.eval_every!r}")
         if not isinstance(self.devices, int) or self.devices < 0:
             raise ValueError(f"devices must be >= 0 (0: all local devices), got {self.devices!r}")
         if not self.time_limit >= 0:

@@ -31,8 +31,9 @@ class RunLogger:
 
     def __init__(self, run_dir: str, total_updates: int, steps_per_update: int, seeds: int,
                  start_update: int = 0, progress: bool = True, print_every: int = 1,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, extra_fields: tuple = ()):
         self.run_dir, self.seeds = run_dir, seeds
+        self.extra_fields = tuple(extra_fields)
         self._clock = clock
         self.total, self.steps_per_update = total_updates, steps_per_update
         self.print_every = print_every
@@ -66,12 +67,16 @@ class RunLogger:
         if not exists:
             self._writer.writeheader()
 
-    def log_updates(self, first_update: int, metrics: dict[str, Any]) -> dict[str, float]:
+    def log_updates(self, first_update: int, metrics: dict[str, Any],
+                    last_extra: dict[str, Any] | None = None) -> dict[str, float]:
         """Logs ``k`` updates numbered ``first_update + 1 .. first_update + k``.
 
-        Returns the last update's metrics averaged over seeds.
+        ``last_extra``: ``{name: [seeds]}`` values of the last update only (e.g. an
+        evaluation; its names should be in ``extra_fields``, so that the CSV has their
+        columns from the first row). Returns the last update's metrics averaged over seeds.
         """
         m = {k: np.asarray(v, dtype=np.float64) for k, v in metrics.items()}
+        extra = {k: np.asarray(v, np.float64).reshape(-1) for k, v in (last_extra or {}).items()}
         if self.seeds == 1:
             m = {k: v[None] for k, v in m.items()}
         k = next(iter(m.values())).shape[1]
@@ -79,12 +84,15 @@ class RunLogger:
         sps = k * self.steps_per_update / max(now - self._t_last, 1e-9)
         self._t_last = now
         if self._writer is None:
-            self._open_csv(["update", "env_steps", "seed", "wall_time", "sps", *sorted(m)])
+            self._open_csv(["update", "env_steps", "seed", "wall_time", "sps", *sorted(m),
+                            *sorted(set(self.extra_fields) - set(m))])
         for j in range(k):
             u = first_update + j + 1
             steps = u * self.steps_per_update
             for s in range(self.seeds):
                 row = {key: float(v[s, j]) for key, v in m.items()}
+                if j == k - 1:
+                    row.update({key: float(v[s]) for key, v in extra.items()})
                 ret = row.get("episode/return", math.nan)
                 if not math.isnan(ret):
                     self.last_return[s] = ret
@@ -108,6 +116,11 @@ class RunLogger:
                      f"sps {sps:,.0f}"]
             parts += [f"{key} {last[key]:.4g}" for key in _PRINT_KEYS if key in last]
             self.write(" | ".join(parts))
+        if extra:
+            shown = [f"{key[5:]} {np.nanmean(v):.4g}" for key, v in extra.items()
+                     if key.endswith(("heading_error", "return", "upright_frac"))
+                     and np.isfinite(v).any()]
+            self.write(f"eval at update {first_update + k}: " + " | ".join(shown))
         return last
 
     def write(self, line: str) -> None:

@@ -1,0 +1,309 @@
+"""Evaluation as one jitted program: deterministic episodes reduced on the device.
+
+The paper's protocol (as the reference's ``test.py`` runs it) is 2000 envs × 10 counted
+episodes per condition, the first episode of every env discarded. Bringing every step's
+`Transition` back to the host would take gigabytes (obs ``[11000, 2000, 141]``), so
+`collect` keeps per-episode *sums* of the task's per-step metrics on the device instead,
+in a `lax.while_loop` that stops as soon as every env has finished its episodes:
+
+* ``sums [B, E, M]``: Σ over the episode's steps of each metric;
+* ``settled [B, E, M]``: the same over the steps at or after ``settle_steps``;
+* ``steps``, ``settled_steps``, ``returns``, ``terminated``, ``valid``: ``[B, E]``.
+
+A task's `EvalProtocol` names its conditions (env overrides, e.g. a left and a right
+turn), the metrics to sum and how to reduce the records to numbers; pairs of conditions
+that are mirror images get the symmetry index RSI = 2|X_b − X_a| / (X_a + X_b) of the
+listed metrics. `evaluate_protocol` runs all of it; ``python -m symmrl.eval`` and the
+evaluation during training (`TrainEvaluator`) both use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["EpisodeRecords", "EvalProtocol", "TrainEvaluator", "collect", "episode_means",
+           "build_protocol", "evaluate_protocol", "flat_summary", "return_protocol", "rsi"]
+
+
+class EpisodeRecords(NamedTuple):
+    """Per-env records of the counted episodes (leaves ``[B, E]``, metrics ``[B, E, M]``).
+
+    Attributes:
+      sums: Σ over the episode's steps of each metric (order: ``EvalProtocol.metrics``).
+      settled: Σ over the steps whose 1-based index in the episode is ≥ ``settle_steps``.
+      steps, settled_steps: how many steps each sum has.
+      returns: the episode's return.
+      terminated: 1 if the episode ended by termination (not the time limit).
+      valid: 1 if the slot holds a complete episode (an env may finish fewer in time).
+    """
+
+    sums: jax.Array
+    settled: jax.Array
+    steps: jax.Array
+    settled_steps: jax.Array
+    returns: jax.Array
+    terminated: jax.Array
+    valid: jax.Array
+
+
+def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics: tuple[str, ...],
+            episodes: int, discard: int = 1, settle_steps: int = 0,
+            max_steps: int | None = None) -> EpisodeRecords:
+    """Runs the policy's mean action in ``env`` until every env has finished
+    ``discard + episodes`` episodes (or ``max_steps``), keeping the last ``episodes``.
+
+    Args:
+      env: a `VecEnv` (auto-reset; ``info["episode_length"]`` is the 1-based step index).
+      policy: ``(params, obs [B, O]) -> (mean, log_std)``.
+      params: the policy's parameters.
+      key: PRNG key of the env resets.
+      metrics: names of ``state.metrics`` entries to sum.
+      episodes: counted episodes per env.
+      discard: leading episodes per env not counted (the reference's protocol: 1).
+      settle_steps: ``settled`` sums only count steps with index ≥ this.
+      max_steps: step cap (default ``(discard + episodes) * env.episode_length``, enough
+        for episodes that all run to the time limit).
+
+    Jit-able; returns `EpisodeRecords` with ``B = env.num_envs``, ``E = episodes``.
+    """
+    if episodes < 1 or discard < 0:
+        raise ValueError(f"episodes must be >= 1 and discard >= 0, got {episodes}, {discard}")
+    limit = (discard + episodes) * env.episode_length if max_steps is None else max_steps
+    s0 = env.reset(key)
+    b, m, e = env.num_envs, len(metrics), episodes
+    zeros = lambda *shape: jnp.zeros(shape, jnp.float32)
+    cur0 = (zeros(b, m), zeros(b, m), zeros(b), zeros(b), zeros(b))
+    rec0 = EpisodeRecords(zeros(b, e, m), zeros(b, e, m), zeros(b, e), zeros(b, e), zeros(b, e),
+                          zeros(b, e), zeros(b, e))
+    count0 = jnp.zeros((b,), jnp.int32)
+
+    def cond(c):
+        t, _, _, _, count = c
+        return (t < limit) & jnp.any(count < discard + episodes)
+
+    def body(c):
+        t, s, cur, rec, count = c
+        mean, _ = policy(params, s.obs)
+        s = env.step(s, mean)
+        x = (jnp.stack([s.metrics[k].astype(jnp.float32) for k in metrics], -1) if metrics
+             else jnp.zeros((b, 0), jnp.float32))  # [B, M]
+        idx = s.info["episode_length"]
+        settled = (idx >= settle_steps).astype(jnp.float32)
+        c_sum, c_set, c_n, c_nset, c_ret = cur
+        c_sum, c_set = c_sum + x, c_set + x * settled[:, None]
+        c_n, c_nset, c_ret = c_n + 1.0, c_nset + settled, c_ret + s.reward
+        done = (s.terminated > 0) | (s.truncated > 0)
+        slot = count - discard
+        write = done & (slot >= 0) & (slot < episodes)
+        hot = (jnp.arange(e)[None] == slot[:, None]) & write[:, None]  # [B, E]
+        put = lambda old, new: jnp.where(hot.reshape(*hot.shape, *([1] * (old.ndim - 2))),
+                                         new[:, None], old)
+        rec = EpisodeRecords(put(rec.sums, c_sum), put(rec.settled, c_set),
+                             put(rec.steps, c_n), put(rec.settled_steps, c_nset),
+                             put(rec.returns, c_ret),
+                             put(rec.terminated, s.terminated.astype(jnp.float32)),
+                             put(rec.valid, jnp.ones((b,), jnp.float32)))
+        keep = 1.0 - done.astype(jnp.float32)
+        cur = (c_sum * keep[:, None], c_set * keep[:, None], c_n * keep, c_nset * keep,
+               c_ret * keep)
+        return t + 1, s, cur, rec, count + done.astype(jnp.int32)
+
+    _, _, _, rec, _ = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), s0, cur0,
+                                                      rec0, count0))
+    return rec
+
+
+def episode_means(rec: EpisodeRecords, values: np.ndarray) -> float:
+    """The mean over valid episodes of per-episode ``values [B, E]`` (NaN where none)."""
+    ok = (np.asarray(rec.valid) > 0) & np.isfinite(values)
+    return float(np.mean(values[ok])) if ok.any() else math.nan
+
+
+def rsi(x_b: float, x_a: float) -> float:
+    """Symmetry index 2|X_b − X_a| / (X_b + X_a) (a fraction; ×100 for percent); 0 for
+    two zeros, NaN if either is NaN."""
+    if x_b + x_a == 0:
+        return 0.0 if x_b == x_a else math.nan
+    return 2.0 * abs(x_b - x_a) / (x_b + x_a)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalProtocol:
+    """How a task is evaluated.
+
+    Attributes:
+      conditions: ``{name: env overrides}``, each evaluated separately (e.g. left and
+        right turns).
+      metrics: the per-step ``state.metrics`` entries `collect` sums.
+      reduce: ``(records as numpy, metric index {name: i}, dt) -> {metric: float}`` for
+        one condition.
+      mirror_pairs: pairs ``(a, b)`` of condition names that are mirror images.
+      rsi_keys: the reduced metrics whose RSI is reported for each mirror pair.
+      settle_s: the default settling time (s) for ``settled`` sums.
+      notes: ``{metric: sentence}`` shown where a metric is NaN (why it can be).
+    """
+
+    conditions: Mapping[str, Mapping[str, Any]]
+    metrics: tuple[str, ...]
+    reduce: Callable[[EpisodeRecords, dict[str, int], float], dict[str, float]]
+    mirror_pairs: tuple[tuple[str, str], ...] = ()
+    rsi_keys: tuple[str, ...] = ()
+    settle_s: float = 0.0
+    notes: Mapping[str, str] = dataclasses.field(default_factory=dict)
+
+    def metric_names(self) -> tuple[str, ...]:
+        """The ``"<condition>/<metric>"`` names `flat_summary` gives (RSI included)."""
+        m = len(self.metrics)
+        z = np.zeros((1, 1))
+        empty = EpisodeRecords(np.zeros((1, 1, m)), np.zeros((1, 1, m)), z, z, z, z, z)
+        with np.errstate(all="ignore"):
+            keys = list(self.reduce(empty, {k: i for i, k in enumerate(self.metrics)}, 1.0))
+        names = [f"{c}/{k}" for c in self.conditions for k in keys]
+        for a, b in self.mirror_pairs:
+            pre = "rsi" if len(self.mirror_pairs) == 1 else f"rsi/{a}-{b}"
+            names += [f"{pre}/{k}" for k in self.rsi_keys]
+        return tuple(names)
+
+
+def return_protocol() -> EvalProtocol:
+    """The default for tasks without their own: the mean deterministic episode return."""
+
+    def reduce(rec, _idx, _dt):
+        r = np.asarray(rec.returns)
+        return {"return": episode_means(rec, r),
+                "episodes": float(np.asarray(rec.valid).sum())}
+
+    return EvalProtocol(conditions={"all": {}}, metrics=(), reduce=reduce)
+
+
+def build_protocol(factory: Callable[..., EvalProtocol] | None, **options: Any) -> EvalProtocol:
+    """``factory(**the options it accepts)``; `return_protocol` for None."""
+    if factory is None:
+        return return_protocol()
+    accepted = inspect.signature(factory).parameters
+    return factory(**{k: v for k, v in options.items() if k in accepted})
+
+
+def _seed_params(params: Any, seeds: int, s: int) -> Any:
+    return jax.tree.map(lambda x: x[s], params) if seeds > 1 else params
+
+
+def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, Any]], Any],
+                      policy: Callable, params: Any, *, seeds: int = 1, episodes: int = 10,
+                      discard: int = 1, settle_s: float | None = None, seed: int = 0,
+                      progress: Callable[[str], None] | None = None,
+                      compiled: dict | None = None) -> dict[str, Any]:
+    """Evaluates every condition of ``protocol`` for every seed.
+
+    Args:
+      make_env: ``overrides -> VecEnv`` for one condition (its num_envs is the batch).
+      policy: ``(params, obs) -> (mean, log_std)``; ``params`` has a leading seed axis when
+        ``seeds > 1``.
+      episodes, discard: per env (see `collect`).
+      settle_s: settling time of ``settled`` sums (default: the protocol's).
+      seed: seed ``s`` of the policy runs with env key ``PRNGKey(seed + s)``.
+      progress: called with one line per finished condition and seed.
+      compiled: a dict to cache the jitted collectors in (reused across calls).
+
+    Returns:
+      ``{"per_seed": {condition: [metrics per seed]}, "summary": {condition or
+      "rsi/<a>-<b>": {metric: {mean, std, n}}}}``.
+    """
+    settle = protocol.settle_s if settle_s is None else settle_s
+    compiled = {} if compiled is None else compiled
+    idx = {k: i for i, k in enumerate(protocol.metrics)}
+    per: dict[str, list[dict[str, float]]] = {}
+    for name, overrides in protocol.conditions.items():
+        env = make_env(overrides)
+        dt = float(getattr(env.unwrapped, "dt", 1.0))
+        steps = int(round(settle / dt)) if dt > 0 else 0
+        ck = (name, episodes, discard, steps)
+        if ck not in compiled:
+            compiled[ck] = jax.jit(lambda p, k, env=env, steps=steps: collect(
+                env, policy, p, k, metrics=protocol.metrics, episodes=episodes,
+                discard=discard, settle_steps=steps))
+        per[name] = []
+        for s in range(seeds):
+            rec = jax.device_get(compiled[ck](_seed_params(params, seeds, s),
+                                              jax.random.PRNGKey(seed + s)))
+            out = protocol.reduce(rec, idx, dt)
+            per[name].append(out)
+            if progress is not None:
+                shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items())
+                progress(f"{name} seed {s}: {shown}")
+    summary: dict[str, Any] = {n: _summarise(ms) for n, ms in per.items()}
+    for a, b in protocol.mirror_pairs:
+        name = "rsi" if len(protocol.mirror_pairs) == 1 else f"rsi/{a}-{b}"
+        summary[name] = _summarise([
+            {k: rsi(mb[k], ma[k]) for k in protocol.rsi_keys}
+            for ma, mb in zip(per[a], per[b], strict=True)])
+    return {"per_seed": per, "summary": summary}
+
+
+def _summarise(ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
+    out = {}
+    for k in ms[0]:
+        a = np.asarray([m[k] for m in ms], np.float64)
+        ok = np.isfinite(a)
+        out[k] = {"mean": float(a[ok].mean()) if ok.any() else math.nan,
+                  "std": float(a[ok].std()) if ok.any() else math.nan, "n": int(ok.sum())}
+    return out
+
+
+class TrainEvaluator:
+    """Evaluation during training: every ``every`` updates, a small deterministic run of
+    the task's protocol (e.g. 512 envs × 1 episode per condition) on the current
+    parameters, logged as ``eval/<condition>/<metric>`` per seed.
+
+    Args:
+      protocol: the task's `EvalProtocol`.
+      make_env: ``overrides -> VecEnv`` (the run's task settings plus a condition's).
+      policy_fn: ``obs_stats -> policy`` (`symmrl.ppo.train.Trainer.policy_fn`).
+      every: updates between evaluations.
+      episodes, discard: per env.
+      seeds: the run's number of seeds (leading axis of params and statistics).
+    """
+
+    def __init__(self, protocol: EvalProtocol, make_env: Callable, policy_fn: Callable, *,
+                 every: int, episodes: int = 1, discard: int = 0, seeds: int = 1):
+        self.protocol, self.make_env, self.every = protocol, make_env, every
+        self.episodes, self.discard, self.seeds = episodes, discard, seeds
+        self.policy = lambda p, obs: policy_fn(p[1])(p[0], obs)
+        self._compiled: dict = {}
+        self.names = tuple(f"eval/{k}" for k in protocol.metric_names())
+
+    def due(self, before: int, after: int) -> bool:
+        """Whether an evaluation falls in updates ``before + 1 .. after``."""
+        return self.every > 0 and after // self.every > before // self.every
+
+    def __call__(self, params: Any, obs_stats: Any) -> dict[str, np.ndarray]:
+        """``{"eval/<condition>/<metric>": [seeds]}`` for the given parameters."""
+        res = evaluate_protocol(self.protocol, self.make_env, self.policy,
+                                (jax.device_get(params), jax.device_get(obs_stats)),
+                                seeds=self.seeds, episodes=self.episodes,
+                                discard=self.discard, compiled=self._compiled)
+        per = res["per_seed"]
+        out: dict[str, list[float]] = {}
+        for c, ms in per.items():
+            for s_ms in ms:
+                for k, v in s_ms.items():
+                    out.setdefault(f"eval/{c}/{k}", []).append(v)
+        for a, b in self.protocol.mirror_pairs:
+            pre = "rsi" if len(self.protocol.mirror_pairs) == 1 else f"rsi/{a}-{b}"
+            for k in self.protocol.rsi_keys:
+                out[f"eval/{pre}/{k}"] = [rsi(mb[k], ma[k])
+                                          for ma, mb in zip(per[a], per[b], strict=True)]
+        return {k: np.asarray(v, np.float64) for k, v in out.items()}
+
+
+def flat_summary(summary: Mapping[str, Mapping[str, Mapping[str, float]]]) -> dict[str, float]:
+    """``{"<condition>/<metric>": mean}`` (for logging)."""
+    return {f"{c}/{k}": v["mean"] for c, ms in summary.items() for k, v in ms.items()}

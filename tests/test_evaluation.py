@@ -1,0 +1,166 @@
+"""The on-device evaluation (symmrl.evaluation.collect) against hand-worked episodes, and
+stand_turn's protocol reducer."""
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from symmrl.envs import stand_turn_eval
+from symmrl.evaluation import EpisodeRecords, EvalProtocol, collect, evaluate_protocol, rsi
+
+
+class _S(NamedTuple):
+    obs: jax.Array
+    t: jax.Array  # global step
+    reward: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    metrics: dict
+    info: dict
+
+
+class Scripted:
+    """A batched env replaying a table: env b at global step t emits row t of each
+    column (metric "m", reward, done flags, the 1-based step in its episode)."""
+
+    episode_length = 3
+    unwrapped = type("U", (), {"dt": 1.0})()
+
+    def __init__(self, m, reward, length, term, trunc):
+        self.cols = [jnp.asarray(x, jnp.float32) for x in (m, reward, length, term, trunc)]
+        self.num_envs = self.cols[0].shape[1]
+
+    def _at(self, t, obs):
+        m, r, n, te, tr = (c[t] for c in self.cols)
+        return _S(obs, t, r, te, tr, {"m": m}, {"episode_length": n})
+
+    def reset(self, key):
+        s = self._at(0, jnp.zeros((self.num_envs, 1)))
+        return s._replace(t=jnp.asarray(-1))
+
+    def step(self, s, action):
+        return self._at(s.t + 1, s.obs + action)
+
+
+def _policy(params, obs):
+    return obs * 0.0 + params, jnp.zeros(1)
+
+
+# env 0: episodes of 3 steps (truncated) x3; env 1: a 2-step episode ended by termination,
+# then 3-step ones
+M = np.array([[9, 5], [1, 7], [3, 1], [4, 2], [2, 2], [6, 8], [1, 3], [1, 5], [1, 0], [0, 0]])
+R = np.ones_like(M)
+L = np.array([[1, 1], [2, 2], [3, 1], [1, 2], [2, 3], [3, 1], [1, 2], [2, 3], [3, 1], [1, 2]])
+TE = np.zeros_like(M)
+TE[1, 1] = 1
+TR = np.zeros_like(M)
+TR[[2, 5, 8], 0] = 1
+TR[[4, 7], 1] = 1
+
+
+def test_collect_keeps_the_counted_episodes_hand_worked():
+    env = Scripted(M, R, L, TE, TR)
+    rec = jax.jit(lambda k: collect(env, _policy, 0.0, k, metrics=("m",), episodes=2,
+                                    discard=1, settle_steps=2))(jax.random.PRNGKey(0))
+    rec = jax.device_get(rec)
+    # env 0: episode 1 (steps 0-2) discarded; counted: steps 3-5 and 6-8
+    np.testing.assert_allclose(rec.sums[0, :, 0], [4 + 2 + 6, 1 + 1 + 1])
+    np.testing.assert_allclose(rec.settled[0, :, 0], [2 + 6, 1 + 1])  # step index >= 2
+    np.testing.assert_allclose(rec.steps[0], [3, 3])
+    np.testing.assert_allclose(rec.settled_steps[0], [2, 2])
+    np.testing.assert_allclose(rec.terminated[0], [0, 0])
+    # env 1: episode 1 = steps 0-1 (terminated) discarded; counted: 2-4 and 5-7
+    np.testing.assert_allclose(rec.sums[1, :, 0], [1 + 2 + 2, 8 + 3 + 5])
+    np.testing.assert_allclose(rec.returns[1], [3, 3])
+    np.testing.assert_allclose(rec.valid, np.ones((2, 2)))
+
+
+def test_collect_stops_at_the_step_cap_with_invalid_slots():
+    env = Scripted(M, R, L, TE, TR)
+    rec = jax.device_get(collect(env, _policy, 0.0, jax.random.PRNGKey(0), metrics=("m",),
+                                 episodes=3, discard=0, max_steps=5))
+    np.testing.assert_allclose(rec.valid[0], [1, 0, 0])  # only steps 0-2 completed
+    np.testing.assert_allclose(rec.valid[1], [1, 1, 0])
+    np.testing.assert_allclose(rec.terminated[1], [1, 0, 0])
+
+
+def test_evaluate_protocol_reduces_conditions_and_rsi():
+    env = Scripted(M, R, L, TE, TR)
+
+    def reduce(rec, idx, dt):
+        return {"m": float(np.asarray(rec.sums)[..., idx["m"]].mean())}
+
+    proto = EvalProtocol(conditions={"a": {}, "b": {}}, metrics=("m",), reduce=reduce,
+                         mirror_pairs=(("a", "b"),), rsi_keys=("m",))
+    lines = []
+    res = evaluate_protocol(proto, lambda cond: env, _policy, jnp.zeros(2), seeds=2,
+                            episodes=2, discard=1, progress=lines.append)
+    assert len(lines) == 4 and res["summary"]["a"]["m"]["n"] == 2
+    np.testing.assert_allclose(res["summary"]["a"]["m"]["mean"], (12 + 3 + 5 + 16) / 4)
+    assert res["summary"]["rsi"]["m"]["mean"] == 0.0
+    np.testing.assert_allclose(rsi(0.3, 0.2), 0.4)
+
+
+def test_stand_turn_reduce_hand_worked():
+    # one env, two episodes: 3 steps (heading error 9, 1, 3; settled from step 2: 1, 3)
+    # and 2 steps ended by a fall (settled: step 2 only)
+    names = stand_turn_eval.METRICS
+    idx = {k: i for i, k in enumerate(names)}
+    sums = np.zeros((1, 2, len(names)))
+    settled = np.zeros((1, 2, len(names)))
+    sums[0, :, idx["eval/heading_error"]] = [13, 6]
+    settled[0, :, idx["eval/heading_error"]] = [4, 4]
+    sums[0, :, idx["eval/pos_power"]] = [4, 6]
+    sums[0, :, idx["eval/speed_xy"]] = [2, 3]
+    sums[0, :, idx["eval/upright"]] = [3, 1]
+    rec = EpisodeRecords(
+        sums, settled, np.array([[3.0, 2.0]]), np.array([[2.0, 1.0]]), np.zeros((1, 2)),
+        np.array([[0.0, 1.0]]), np.ones((1, 2)))
+    m = stand_turn_eval.reduce(rec, idx, 0.02)
+    np.testing.assert_allclose(m["heading_error"], (2.0 + 4.0) / 2)
+    np.testing.assert_allclose(m["heading_error_all"], (13 / 3 + 3.0) / 2)
+    np.testing.assert_allclose(m["cot"], 2.0)
+    np.testing.assert_allclose(m["upright_frac"], (1.0 + 0.5) / 2)
+    np.testing.assert_allclose(m["terminated_frac"], 0.5)
+    assert m["episodes"] == 2
+    none = rec._replace(settled_steps=np.zeros((1, 2)))
+    assert math.isnan(stand_turn_eval.reduce(none, idx, 0.02)["heading_error"])
+
+
+def test_stand_turn_protocol_mirrors_the_start_phase():
+    p = stand_turn_eval.eval_protocol()
+    assert p.conditions["left"] == {"eval_turn": math.pi / 2, "init_clock": 0.0}
+    assert p.conditions["right"] == {"eval_turn": -math.pi / 2, "init_clock": 0.5}
+    assert stand_turn_eval.eval_protocol(mirrored_start=False).conditions["right"][
+        "init_clock"] == 0.0
+    with pytest.raises(ValueError, match="episodes must be >= 1"):
+        collect(Scripted(M, R, L, TE, TR), _policy, 0.0, jax.random.PRNGKey(0),
+                metrics=("m",), episodes=0)
+
+
+
+def test_rsi_edge_cases():
+    assert rsi(0.0, 0.0) == 0.0
+    assert math.isnan(rsi(float("nan"), 1.0))
+
+
+def test_train_evaluator_logs_eval_columns(tmp_path):
+    """`--eval-every` runs the protocol during training; its columns are in metrics.csv
+    from the first row, filled on the evaluated updates only."""
+    import csv
+
+    from symmrl import train
+
+    argv = ["--task", "probe", "--variant", "ppo", "--config", "configs/probe.yaml",
+            "--total-steps", str(64 * 24 * 6), "--out", str(tmp_path), "--name", "r",
+            "--no-progress", "--updates-per-call", "2", "--eval-every", "4",
+            "--eval-envs", "8", "--checkpoint-every", "0"]
+    assert train.main(argv) == 0
+    rows = list(csv.DictReader(open(tmp_path / "r" / "metrics.csv")))
+    filled = [int(r["update"]) for r in rows if r["eval/all/return"] != ""]
+    assert filled == [2, 4], filled  # the first host call, then every 4 updates
+    assert float(rows[3]["eval/all/return"]) > 0
