@@ -59,3 +59,13 @@ def test_labels_and_log_axes(tmp_path, capsys):
         main([a, "--log", "loss/value", "--out", str(out)])
     assert e.value.code == 2
     assert "--log names metrics not plotted: loss/value" in capsys.readouterr().err
+
+
+def test_columns_logged_on_some_rows_only(tmp_path):
+    """An evaluation column (`train --eval-every`) is empty on the other updates."""
+    d = tmp_path / "e"
+    d.mkdir()
+    (d / "metrics.csv").write_text("update,env_steps,seed,eval/all/return\n1,100,0,\n"
+                                   "2,200,0,5.0\n3,300,0,\n4,400,0,7.0\n")
+    steps, mean, _, _ = read_curve(str(d), "eval/all/return")
+    assert steps == [200.0, 400.0] and mean == [5.0, 7.0]

@@ -25,7 +25,8 @@ import yaml
 
 def read_curve(run_dir: str, metric: str) -> tuple[list[float], list[float], list[float],
                                                       list[float]]:
-    """``(steps, mean, lo, hi)`` of ``metric`` over seeds (NaN rows are skipped).
+    """``(steps, mean, lo, hi)`` of ``metric`` over seeds (NaN and empty cells, e.g. an
+    evaluation column on the updates without one, are skipped).
 
     Raises:
       FileNotFoundError: if the run has no metrics.csv.
@@ -39,7 +40,8 @@ def read_curve(run_dir: str, metric: str) -> tuple[list[float], list[float], lis
         raise KeyError(f"{path} has no column {metric!r}; columns: {cols}")
     by_step: dict[float, list[float]] = defaultdict(list)
     for r in rows:
-        v = float(r[metric])
+        cell = r[metric]
+        v = float(cell) if cell not in ("", None) else math.nan  # "": logged on some rows only
         if math.isfinite(v):
             by_step[float(r["env_steps"])].append(v)
     steps = sorted(by_step)
