@@ -1,0 +1,236 @@
+"""``python -m symmrl.export``: ONNX Runtime and the NumPy runner against symmrl's policy.
+
+One tiny probe run per variant (module fixture): eqic with 2 seeds (policy tree with a
+leading seed axis and a saved ``dense_actor``), ppo with 1 seed.
+"""
+
+import functools
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("onnx")
+ort = pytest.importorskip("onnxruntime")
+
+from symmrl import eval as ev  # noqa: E402
+from symmrl import export as ex  # noqa: E402
+from symmrl import train  # noqa: E402
+from symmrl.envs import make  # noqa: E402
+
+PROBE = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
+TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
+        "--actor-hidden", "8", "6", "--critic-hidden", "8", "--no-progress",
+        "--updates-per-call", "2", "--total-steps", "64", "--compile-cache", ""]
+TOL = 1e-5
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """``{variant: run_dir}``: two updates of the probe task per variant."""
+    out = tmp_path_factory.mktemp("export_runs")
+    dirs = {}
+    for variant, seeds in (("eqic", 2), ("ppo", 1)):
+        argv = ["--config", PROBE, "--variant", variant, "--seeds", str(seeds), "--out",
+                str(out), "--name", variant, *TINY]
+        assert train.main(argv) == 0
+        dirs[variant] = str(out / variant)
+    return dirs
+
+
+def _obs(n=256, size=6, seed=0):
+    """Observations at several scales: the largest hit the normaliser's clip."""
+    rng = np.random.default_rng(seed)
+    scale = np.repeat([0.3, 1.0, 3.0, 100.0], n // 4)[:, None]
+    return (rng.normal(size=(n, size)) * scale).astype(np.float32)
+
+
+@functools.cache
+def _symmrl_policy(run):
+    """``(meta, tree, jitted policy)`` of a run, as `symmrl.eval` loads and builds them."""
+    import jax
+
+    meta, tree = ev.load_policy_dir(run)
+    policy = ev.make_policy(meta, make(meta["task"], **(meta.get("env") or {})))
+    return meta, tree, jax.jit(policy)
+
+
+def _symmrl_mean(run, seed_index, obs):
+    meta, tree, policy = _symmrl_policy(run)
+    return np.asarray(policy(ev.seed_slice(tree, meta, seed_index), obs)[0])
+
+
+def _session(path):
+    return ort.InferenceSession(path, providers=["CPUExecutionProvider"])
+
+
+@pytest.mark.parametrize("variant, seed_index, sub", [
+    ("eqic", 0, "seed_0"), ("eqic", 1, "seed_1"), ("ppo", 0, "")])
+def test_onnx_and_numpy_agree_with_symmrl_policy(runs, variant, seed_index, sub, capsys):
+    run = runs[variant]
+    assert ex.main(["--run", run, "--seed-index", str(seed_index)]) == 0
+    out = os.path.join(run, "export", sub)
+    assert f"saved {os.path.join(out, 'policy.onnx')}" in capsys.readouterr().out
+    obs = _obs()
+    ref = _symmrl_mean(run, seed_index, obs)
+    onnx_out = _session(os.path.join(out, "policy.onnx")).run(["action"], {"obs": obs})[0]
+    weights = ex.load_npz(os.path.join(out, "policy.npz"))
+    np_out = ex.run_numpy(weights, obs)
+    assert onnx_out.shape == np_out.shape == ref.shape == (len(obs), 2)
+    assert np.max(np.abs(onnx_out - ref)) < TOL
+    assert np.max(np.abs(np_out - ref)) < TOL
+    assert np.max(np.abs(ref[: len(obs) // 4])) > 1e-2  # not a trivially zero policy
+    # the normaliser is in the export: the trained statistics moved off (0, 1)
+    assert "obs_mean" in weights and np.max(np.abs(weights["obs_mean"])) > 1e-3
+    assert float(weights["obs_clip"]) == 10.0
+
+
+def test_seeds_differ(runs):
+    """The seed index picks that seed's weights (else the test above could pass twice)."""
+    obs = _obs(64)
+    a, b = (_symmrl_mean(runs["eqic"], s, obs) for s in (0, 1))
+    assert np.max(np.abs(a - b)) > 1e-3
+
+
+def test_exported_eqic_is_equivariant(runs):
+    run = runs["eqic"]
+    assert ex.main(["--run", run, "--seed-index", "0"]) == 0
+    sess = _session(os.path.join(run, "export", "seed_0", "policy.onnx"))
+    sym = make("probe").symmetry
+    obs = _obs(seed=1)
+    act = sess.run(["action"], {"obs": obs})[0]
+    act_m = sess.run(["action"], {"obs": np.asarray(sym.obs(obs))})[0]
+    err = np.max(np.abs(act_m - np.asarray(sym.action(act))))
+    assert err < TOL, err
+    assert np.max(np.abs(act_m - act)) > 1e-2  # the mirror is not trivial here
+
+
+def test_ppo_export_is_not_equivariant(runs):
+    """The equivariance check can fail: an MLP policy is not equivariant."""
+    run = runs["ppo"]
+    assert ex.main(["--run", run]) == 0
+    sess = _session(os.path.join(run, "export", "policy.onnx"))
+    sym = make("probe").symmetry
+    obs = _obs(seed=1)
+    act = sess.run(["action"], {"obs": obs})[0]
+    act_m = sess.run(["action"], {"obs": np.asarray(sym.obs(obs))})[0]
+    assert np.max(np.abs(act_m - np.asarray(sym.action(act)))) > 1e-3
+
+
+def test_dense_export_when_not_saved(runs):
+    """An eqic tree without ``dense_actor`` is baked with ActorCritic.export_dense."""
+    meta, tree = ev.load_policy_dir(runs["eqic"])
+    saved = ex.exported_policy(meta, tree, 1)
+    baked = ex.exported_policy(meta, {k: v for k, v in tree.items() if k != "dense_actor"}, 1)
+    for a, b in zip(saved.kernels + saved.biases, baked.kernels + baked.biases, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_every_activation_and_no_normaliser():
+    """Each exportable activation, with and without a normaliser, against symmrl's nets."""
+    import jax
+    import jax.numpy as jnp
+
+    from symmrl.nets import ACTIVATIONS, MLP
+    from symmrl.normalize import RunningStats, normalize
+
+    assert set(ex.NUMPY_ACTIVATIONS) == set(ACTIVATIONS)
+    rng = np.random.default_rng(3)
+    obs = _obs(64, 5, seed=3)
+    mean = rng.normal(size=5).astype(np.float32)
+    var = rng.uniform(0.1, 4.0, size=5).astype(np.float32)
+    var[0] = 0.0  # a constant coordinate: the variance floor
+    stats = RunningStats(mean=jnp.asarray(mean), var=jnp.asarray(var), count=jnp.asarray(10.0))
+    std = np.sqrt(np.maximum(var, np.float32(ex.VAR_FLOOR)))
+    widths = (5, 7, 4, 3)
+    ks = [(rng.normal(size=(a, b)) / np.sqrt(a)).astype(np.float32)
+          for a, b in zip(widths[:-1], widths[1:])]
+    bs = [rng.normal(size=b).astype(np.float32) for b in widths[1:]]
+    params = {"params": {f"dense_{i}": {"kernel": k, "bias": b}
+                         for i, (k, b) in enumerate(zip(ks, bs))}}
+    for name in ACTIVATIONS:
+        mlp = MLP(widths[1:-1], widths[-1], name)
+        for normalised in (True, False):
+            if normalised:
+                x = obs
+                ref = jax.jit(lambda p, x, m=mlp: m.apply(p, normalize(stats, x, 10.0)))
+                pol = ex.ExportedPolicy(ks, bs, name, mean, std, 10.0, {"task": "t"})
+            else:  # unnormalised inputs stay O(1) here, so 1e-5 is an absolute bound
+                x = obs[: 3 * len(obs) // 4]
+                ref = jax.jit(mlp.apply)
+                pol = ex.ExportedPolicy(ks, bs, name, None, None, None, {"task": "t"})
+            ref = np.asarray(ref(params, x))
+            sess = ort.InferenceSession(ex.to_onnx(pol).SerializeToString(),
+                                        providers=["CPUExecutionProvider"])
+            onnx_out = sess.run(["action"], {"obs": x})[0]
+            np_out = ex.run_numpy(pol.arrays(), x)
+            where = f"{name}, normaliser {normalised}"
+            assert np.max(np.abs(onnx_out - ref)) < TOL, where
+            assert np.max(np.abs(np_out - ref)) < TOL, where
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--run", "{tmp}/nope"], "no run directory"),
+    (["--run", "{tmp}"], "no trained policy in"),
+    (["--run", "{eqic}", "--seed-index", "2"], "allowed: 0, 1"),
+    (["--run", "{ppo}", "--seed-index", "-1"], "allowed: 0"),
+    (["--run", "{ppo}", "--seed-index", "one"], "invalid int value: 'one'"),
+    ([], "the following arguments are required: --run"),
+])
+def test_bad_input_is_one_line_and_exit_2(runs, tmp_path, argv, message, capsys):
+    argv = [a.format(tmp=tmp_path, **runs) for a in argv]
+    assert ex.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and message in err, err
+
+
+def test_default_output_must_stay_inside_the_run(runs, tmp_path, capsys):
+    run = runs["ppo"]
+    link = os.path.join(run, "export")
+    if os.path.isdir(link) and not os.path.islink(link):
+        import shutil
+        shutil.rmtree(link)
+    os.symlink(tmp_path, link)
+    try:
+        assert ex.main(["--run", run]) == 2
+        assert "outside the run directory; pass --out DIR" in capsys.readouterr().err
+        assert not os.listdir(tmp_path)
+        assert ex.main(["--run", run, "--out", str(tmp_path / "x")]) == 0
+        assert sorted(os.listdir(tmp_path / "x")) == ["policy.npz", "policy.onnx"]
+    finally:
+        os.unlink(link)
+
+
+def test_missing_onnx_names_the_extra(runs, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "onnx", None)  # import onnx raises ImportError
+    assert ex.main(["--run", runs["ppo"], "--out", "/nonexistent/never"]) == 2
+    assert "pip install symmrl[export]" in capsys.readouterr().err
+
+
+def test_numpy_runner_needs_only_numpy(runs, tmp_path):
+    """symmrl.export imports no JAX, flax or onnx: the runner works on a NumPy-only host."""
+    run = runs["ppo"]
+    assert ex.main(["--run", run, "--out", str(tmp_path)]) == 0
+    obs = _obs(16)
+    np.save(tmp_path / "obs.npy", obs)
+    code = textwrap.dedent(f"""
+        import sys
+        class Block:
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in ("jax", "jaxlib", "flax", "onnx", "onnxruntime",
+                                          "optax", "mujoco", "brax", "yaml", "orbax"):
+                    raise ImportError("blocked: " + name)
+        sys.meta_path.insert(0, Block())
+        import numpy as np
+        from symmrl.export import load_npz, run_numpy
+        w = load_npz({str(tmp_path / "policy.npz")!r})
+        np.save({str(tmp_path / "act.npy")!r}, run_numpy(w, np.load({str(tmp_path / "obs.npy")!r})))
+    """)
+    src = os.path.join(os.path.dirname(__file__), "..", "src")
+    env = {**os.environ, "PYTHONPATH": os.path.abspath(src)}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=60)
+    act = np.load(tmp_path / "act.npy")
+    np.testing.assert_allclose(act, _symmrl_mean(run, 0, obs), atol=TOL)
