@@ -15,48 +15,50 @@ from symmrl.envs.brax_env import BraxEnv
 def test_mapping_matches_symmrl_vec_env():
     """Same keys and actions: brax obs/reward/done equal symmrl's VecEnv; the time limit
     shows as done + truncation, episode metrics sum the episode."""
-    n, limit = 4, 5
+    n, limit, steps = 4, 5, 7
     env = BraxEnv("probe", episode_length=limit)
     vec = make("probe", num_envs=n, episode_length=limit)
-    key = jax.random.PRNGKey(0)
-    s = jax.jit(env.reset)(jax.random.split(key, n))
-    v = jax.jit(vec.reset)(key)  # VecEnv splits the key into the same n keys
     assert env.observation_size == {"state": (6,), "privileged_state": (8,)}
     assert env.action_size == 2 and env.episode_length == limit
-    assert set(s.obs) == set(brax_env.OBS_KEYS)
-    step, vec_step = jax.jit(env.step), jax.jit(vec.step)
-    actions = jax.random.uniform(jax.random.PRNGKey(1), (limit + 2, n, 2), minval=-1, maxval=1)
-    rewards = []
-    for t in range(limit + 2):
-        s, v = step(s, actions[t]), vec_step(v, actions[t])
-        np.testing.assert_allclose(s.obs["state"], v.obs, atol=1e-6)
-        np.testing.assert_allclose(s.obs["privileged_state"], v.critic_obs, atol=1e-6)
-        np.testing.assert_allclose(s.reward, v.reward, atol=1e-6)
-        done = np.maximum(v.terminated, v.truncated)
-        np.testing.assert_array_equal(s.done, done)
-        np.testing.assert_array_equal(s.info["truncation"], v.truncated)
-        rewards.append(np.asarray(s.reward))
-        if t == limit - 1:  # the time limit; nothing terminates in 5 probe steps
-            assert np.all(s.done == 1) and np.all(s.info["truncation"] == 1)
-            np.testing.assert_array_equal(s.info["steps"], limit)
-            np.testing.assert_allclose(s.info["episode_metrics"]["sum_reward"],
-                                       np.sum(rewards, 0), rtol=1e-5)
-            np.testing.assert_allclose(s.info["episode_metrics"]["reward/goal"],
-                                       np.sum(rewards, 0), rtol=1e-5)
-            np.testing.assert_array_equal(s.info["episode_metrics"]["length"], limit)
-        elif t < limit - 1:
-            assert np.all(s.done == 0) and np.all(s.info["truncation"] == 0)
+
+    @jax.jit
+    def rollout(key, actions):  # both envs in one program: one compilation
+        def f(carry, a):
+            s, v = carry
+            s, v = env.step(s, a), vec.step(v, a)
+            return (s, v), (s.obs, s.reward, s.done, s.info, v)
+
+        first = (env.reset(jax.random.split(key, n)), vec.reset(key))  # the same n keys
+        return first, jax.lax.scan(f, first, actions)[1]
+
+    actions = jax.random.uniform(jax.random.PRNGKey(1), (steps, n, 2), minval=-1, maxval=1)
+    (s0, v0), (obs, reward, done, info, v) = rollout(jax.random.PRNGKey(0), actions)
+    assert set(s0.obs) == set(brax_env.OBS_KEYS)
+    np.testing.assert_array_equal(s0.obs["state"], v0.obs)
+    np.testing.assert_array_equal(obs["state"], v.obs)
+    np.testing.assert_array_equal(obs["privileged_state"], v.critic_obs)
+    np.testing.assert_array_equal(reward, v.reward)
+    np.testing.assert_array_equal(done, np.maximum(v.terminated, v.truncated))
+    np.testing.assert_array_equal(info["truncation"], v.truncated)
+    # nothing terminates in 5 probe steps: the time limit ends every episode at step 5
+    np.testing.assert_array_equal(done[:, 0], [0, 0, 0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(info["truncation"], done)
+    np.testing.assert_array_equal(info["steps"][:, 0], [1, 2, 3, 4, 5, 1, 2])
+    em = info["episode_metrics"]
+    np.testing.assert_allclose(em["sum_reward"][limit - 1], reward[:limit].sum(0), rtol=1e-5)
+    np.testing.assert_allclose(em["reward/goal"][limit - 1], reward[:limit].sum(0), rtol=1e-5)
+    np.testing.assert_array_equal(em["length"][limit - 1], limit)
     # the next episode's sums restarted after the reset
-    np.testing.assert_allclose(s.info["episode_metrics"]["sum_reward"],
-                               np.sum(rewards[limit:], 0), rtol=1e-5)
-    np.testing.assert_array_equal(s.info["steps"], 2)
+    np.testing.assert_allclose(em["sum_reward"][-1], reward[limit:].sum(0), rtol=1e-5)
+    np.testing.assert_allclose(em["distance"][-1], v.metrics["distance"][limit:].sum(0),
+                               rtol=1e-5)
 
 
 def test_one_key_is_one_unbatched_env():
     env = BraxEnv("probe")
-    s = env.reset(jax.random.PRNGKey(0))
+    s = jax.eval_shape(env.reset, jax.random.PRNGKey(0))  # traced, not compiled
     assert s.obs["state"].shape == (6,) and s.reward.shape == ()
-    s = env.step(s, jnp.zeros(2))
+    s = jax.eval_shape(env.step, s, jax.ShapeDtypeStruct((2,), jnp.float32))
     assert s.obs["privileged_state"].shape == (8,) and s.done.shape == ()
     with pytest.raises(ValueError, match=r"keys \[B, 2\] or one key \[2\]"):
         env.reset(jnp.zeros((2, 3, 2), jnp.uint32))

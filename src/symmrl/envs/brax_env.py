@@ -5,24 +5,20 @@
 symmrl's own per-env wrappers (`symmrl.envs.wrappers.wrap`: NaN guard, observation
 history, time limit, auto-reset with the task's ``carry_over``) and call the task's
 ``update_shared`` hook after each step, exactly as `symmrl.envs.VecEnv` does. A single
-key ``[2]`` gives one unbatched env. The mapping of a step:
+key ``[2]`` gives one unbatched env (without ``update_shared``, which needs a batch).
+The mapping of a step:
 
-========================  ===============================================================
-brax                      symmrl
-========================  ===============================================================
-``obs["state"]``          ``State.obs`` (the actor observation, history included)
-``obs["privileged_state"]`` ``State.critic_obs`` (actor obs + privileged extras)
-``reward``                ``State.reward``
-``done``                  ``terminated or truncated`` (1.0 / 0.0)
-``info["truncation"]``    ``State.truncated``: the time limit ended the episode (also as
-                          ``info["time_out"]``, for ``bootstrap_on_timeout=True``)
-``info["steps"]``         steps of the episode so far (at ``done``: its length)
-``info["episode_metrics"]`` ``sum_reward``, ``length`` and the sum of every per-step
-                          metric over the episode, as brax's ``EpisodeWrapper`` keeps
-                          them; with ``info["episode_done"]`` for brax's training logger
-``metrics``               ``State.metrics`` (every reward term, counters)
-``pipeline_state``        the whole symmrl `State` (physics in ``.data``)
-========================  ===============================================================
+* ``obs["state"]``: ``State.obs``, the actor observation (history included);
+* ``obs["privileged_state"]``: ``State.critic_obs``, actor obs + privileged extras;
+* ``reward``: ``State.reward``; ``done``: ``terminated or truncated`` (1.0 / 0.0);
+* ``info["truncation"]``: ``State.truncated``, the time limit ended the episode (also
+  ``info["time_out"]``, for brax's ``bootstrap_on_timeout=True``);
+* ``info["steps"]``: steps of the episode so far (at ``done``: its length);
+* ``info["episode_metrics"]``: ``sum_reward``, ``length`` and the episode sum of every
+  per-step metric, as brax's ``EpisodeWrapper`` keeps them, with ``info["episode_done"]``
+  (brax's training-metrics logger reads both);
+* ``metrics``: ``State.metrics`` (every reward term, counters);
+* ``pipeline_state``: the whole symmrl `State` (physics in ``.data``).
 
 Observations after a ``done`` belong to the next episode (symmrl's same-step auto-reset;
 the last observation of the finished one is in ``pipeline_state.info["final_obs"]``).
