@@ -28,6 +28,13 @@ TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-
 TOL = 1e-5
 
 
+def _err(a, ref):
+    """The largest error, relative where ``|ref| > 1`` (actions reach ~20 at the obs clip,
+    where float32 spacing is 2e-6), absolute below."""
+    ref = np.asarray(ref)
+    return float(np.max(np.abs(np.asarray(a) - ref) / np.maximum(1.0, np.abs(ref))))
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """``{variant: run_dir}``: two updates of the probe task per variant."""
@@ -80,8 +87,8 @@ def test_onnx_and_numpy_agree_with_symmrl_policy(runs, variant, seed_index, sub,
     weights = ex.load_npz(os.path.join(out, "policy.npz"))
     np_out = ex.run_numpy(weights, obs)
     assert onnx_out.shape == np_out.shape == ref.shape == (len(obs), 2)
-    assert np.max(np.abs(onnx_out - ref)) < TOL
-    assert np.max(np.abs(np_out - ref)) < TOL
+    assert _err(onnx_out, ref) < TOL
+    assert _err(np_out, ref) < TOL
     assert np.max(np.abs(ref[: len(obs) // 4])) > 1e-2  # not a trivially zero policy
     # the normaliser is in the export: the trained statistics moved off (0, 1)
     assert "obs_mean" in weights and np.max(np.abs(weights["obs_mean"])) > 1e-3
@@ -103,7 +110,7 @@ def test_exported_eqic_is_equivariant(runs):
     obs = _obs(seed=1)
     act = sess.run(["action"], {"obs": obs})[0]
     act_m = sess.run(["action"], {"obs": np.asarray(sym.obs(obs))})[0]
-    err = np.max(np.abs(act_m - np.asarray(sym.action(act))))
+    err = _err(act_m, sym.action(act))
     assert err < TOL, err
     assert np.max(np.abs(act_m - act)) > 1e-2  # the mirror is not trivial here
 
@@ -158,7 +165,7 @@ def test_every_activation_and_no_normaliser():
                 x = obs
                 ref = jax.jit(lambda p, x, m=mlp: m.apply(p, normalize(stats, x, 10.0)))
                 pol = ex.ExportedPolicy(ks, bs, name, mean, std, 10.0, {"task": "t"})
-            else:  # unnormalised inputs stay O(1) here, so 1e-5 is an absolute bound
+            else:  # without the clip, the 100x inputs would only test float32 rounding
                 x = obs[: 3 * len(obs) // 4]
                 ref = jax.jit(mlp.apply)
                 pol = ex.ExportedPolicy(ks, bs, name, None, None, None, {"task": "t"})
@@ -168,8 +175,8 @@ def test_every_activation_and_no_normaliser():
             onnx_out = sess.run(["action"], {"obs": x})[0]
             np_out = ex.run_numpy(pol.arrays(), x)
             where = f"{name}, normaliser {normalised}"
-            assert np.max(np.abs(onnx_out - ref)) < TOL, where
-            assert np.max(np.abs(np_out - ref)) < TOL, where
+            assert _err(onnx_out, ref) < TOL, where
+            assert _err(np_out, ref) < TOL, where
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -233,4 +240,4 @@ def test_numpy_runner_needs_only_numpy(runs, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.path.abspath(src)}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=60)
     act = np.load(tmp_path / "act.npy")
-    np.testing.assert_allclose(act, _symmrl_mean(run, 0, obs), atol=TOL)
+    assert _err(act, _symmrl_mean(run, 0, obs)) < TOL
