@@ -84,7 +84,7 @@ def test_brax_ppo_learns_probe():
     """brax's own PPO through BraxEnv (wrap_env=False, the two obs keys): 20 updates of
     64 envs x 24 steps lift the deterministic eval return from that of the initial policy
     (8 on the probe task) to over 25 (a good policy earns about 40 in 50 steps).
-    About 18 s on 2 CPU cores, most of it compilation."""
+    18-22 s on 2 shared CPU cores, most of it compilation (hence slow)."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 

@@ -10,7 +10,9 @@ The normaliser and its clip are left out where the run trained without one
 dense MLP with the same outputs (``ActorCritic.export_dense``, src/symmrl/nets/factory.py;
 `symmrl.ppo.checkpoint.save_policy` already stores it as ``dense_actor``), so the files
 hold plain layers whatever the variant. The action std and the task's own action
-processing (clipping, scaling to joint targets) are not part of the export.
+processing (clipping, scaling to joint targets) are not part of the export. ``obs`` is
+the actor observation as the task's vector env returns it, history frames included
+(e.g. stand_turn's stacked frames), so the caller keeps the history.
 
 Files, in ``RUN_DIR/export/`` (``RUN_DIR/export/seed_K/`` for a run with several seeds;
 ``--out DIR`` writes elsewhere):
