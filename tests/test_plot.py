@@ -5,6 +5,7 @@ import os
 import pytest
 import yaml
 
+from symmrl import plot
 from symmrl.plot import main, read_curve
 
 
@@ -59,3 +60,22 @@ def test_labels_and_log_axes(tmp_path, capsys):
         main([a, "--log", "loss/value", "--out", str(out)])
     assert e.value.code == 2
     assert "--log names metrics not plotted: loss/value" in capsys.readouterr().err
+
+
+def _same_run(path, variant="eqic"):
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(yaml.safe_dump({"variant": variant, "task": "probe",
+                                                      "seeds": 1}))
+    (path / "metrics.csv").write_text("update,env_steps,seed,episode/return\n1,10,0,1.0\n")
+    return str(path)
+
+
+def test_legend_tells_runs_of_the_same_settings_apart_by_directory(tmp_path):
+    a, b = _same_run(tmp_path / "a"), _same_run(tmp_path / "b")
+    c = _same_run(tmp_path / "c", "ppo")
+    assert plot.labels([a, b, c]) == ["eqic (probe, 1 seed(s)): a",
+                                      "eqic (probe, 1 seed(s)): b", "ppo (probe, 1 seed(s))"]
+    d = _same_run(tmp_path / "x" / "a")  # the same last component: the whole path
+    assert plot.labels([a, d]) == [f"eqic (probe, 1 seed(s)): {a}",
+                                   f"eqic (probe, 1 seed(s)): {d}"]
+    assert main([a, b, "--out", str(tmp_path / "p.png")]) == 0

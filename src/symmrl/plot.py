@@ -2,7 +2,8 @@
 
 Reads each run directory's ``metrics.csv`` (one row per update and seed) and plots a
 metric against environment steps, one line per run (mean over seeds, shaded min–max),
-labelled by the run's variant from its ``config.yaml``.
+labelled by the run's variant from its ``config.yaml``; runs whose labels would be the
+same (same variant, task and seeds) add their run directory.
 
   python -m symmrl.plot runs/stand_turn-* --metric episode/return --out docs/curves.png
   python -m symmrl.plot runs/stand_turn-* --metric episode/return episode/length --out c.png
@@ -57,6 +58,22 @@ def label(run_dir: str) -> str:
         return os.path.basename(os.path.normpath(run_dir))
 
 
+def labels(run_dirs: Sequence[str]) -> list[str]:
+    """`label` of each run; where two are the same, each of those adds its directory (the
+    last path component, or the whole path where those are the same too)."""
+    names = [label(r) for r in run_dirs]
+    base = [os.path.basename(os.path.normpath(r)) for r in run_dirs]
+    out = []
+    for i, (name, r) in enumerate(zip(names, run_dirs, strict=True)):
+        twins = [j for j, n in enumerate(names) if n == name]
+        if len(twins) == 1 or name == base[i]:
+            out.append(name)
+            continue
+        where = base[i] if sum(base[j] == base[i] for j in twins) == 1 else os.path.normpath(r)
+        out.append(f"{name}: {where}")
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="Plot learning curves of runs.")
     p.add_argument("runs", nargs="+", help="run directories")
@@ -64,7 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="metrics.csv column(s); several give one panel each")
     p.add_argument("--out", default="curves.png", help="output image (PNG/PDF/SVG)")
     p.add_argument("--labels", nargs="+", default=None,
-                   help="one legend label per run (default: variant, task and seeds)")
+                   help="one legend label per run (default: variant, task and seeds, plus "
+                   "the run directory where those are the same)")
     p.add_argument("--log", nargs="+", default=[], metavar="METRIC",
                    help="metrics drawn on a log y axis")
     p.add_argument("--title", default="")
@@ -75,9 +93,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if unknown:
         p.error(f"--log names metrics not plotted: {', '.join(unknown)}; "
                 f"plotted: {', '.join(args.metric)}")
-    names = args.labels or [label(r) for r in args.runs]
+    names = args.labels or labels(args.runs)
 
-    import matplotlib
+    from symmrl._extras import require
+
+    try:
+        matplotlib = require("matplotlib", "plot")
+    except ImportError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

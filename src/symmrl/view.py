@@ -183,8 +183,7 @@ def _drawable(model: mujoco.MjModel) -> dict[str, np.ndarray]:
 def _geom_archetypes(model: mujoco.MjModel, groups: dict[str, np.ndarray], pos: np.ndarray,
                      mats: np.ndarray):
     """``{name: rerun archetype}`` of the ``groups`` (`_drawable`) at the given poses."""
-    import rerun as rr
-
+    rr = _rerun()
     out = {}
     for name, ids in groups.items():
         size, p, r = model.geom_size[ids], pos[ids], mats[ids]
@@ -212,8 +211,9 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
               progress: bool = True) -> None:
     """Writes the recording to ``path``: ``world/env/<shape>``, ``world/twin/<shape>``,
     ``reward/<env|twin>`` and ``mirror_error`` on the ``step`` and ``time`` timelines."""
-    import rerun as rr
     from tqdm import tqdm
+
+    rr = _rerun()
 
     stream = rr.RecordingStream("symmrl_view")
     stream.save(path)
@@ -237,13 +237,24 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
     stream.flush()
 
 
+def _rerun():
+    """The rerun module (pip install 'symmrl[viz]')."""
+    from symmrl._extras import require
+
+    return require("rerun", "viz")
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(ViewCLI, args=argv)
+        _rerun()  # before the rollout: a missing extra is said at once
         compile_cache.enable(args.compile_cache)
         pure, rec = record(args)
     except SystemExit as e:
         return int(e.code or 0)
+    except ImportError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     except (ValueError, KeyError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

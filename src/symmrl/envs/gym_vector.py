@@ -19,11 +19,14 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
+
+from symmrl._extras import require
+
+gym = require("gymnasium", "gym")  # pip install 'symmrl[gym]'
+AutoresetMode, VectorEnv = gym.vector.AutoresetMode, gym.vector.VectorEnv
 
 
 class GymVectorEnv(VectorEnv):

@@ -1,31 +1,21 @@
-"""Robot models (one module per robot) and locating the MJCF assets (`assets/mjcf`).
+"""Robot models (one module per robot) and locating the MJCF assets.
 
-The package is installed editable, so the assets are found by walking up from this
-file; ``SYMMRL_ASSETS`` is deliberately not consulted (no hidden global state).
+The files are those of `symmrl.assets` (``assets/mjcf`` of a checkout, or the copy in a
+built wheel); ``SYMMRL_ASSETS`` is deliberately not consulted (no hidden global state).
 """
 
 from __future__ import annotations
 
-import functools
 import pathlib
 
+from symmrl import assets
 
-@functools.cache
+
 def assets_root() -> pathlib.Path:
-    """The ``assets/mjcf`` directory of the repository containing this package."""
-    here = pathlib.Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "assets" / "mjcf"
-        if candidate.is_dir():
-            return candidate
-    raise FileNotFoundError(
-        f"no assets/mjcf directory above {here}; symmrl must be installed editable "
-        "(pip install -e .) from a checkout that contains assets/mjcf")
+    """The MJCF directory (`symmrl.assets.root`)."""
+    return assets.root("mjcf")
 
 
 def asset_path(*parts: str) -> pathlib.Path:
-    """Path of a file under ``assets/mjcf``; raises FileNotFoundError if it is missing."""
-    path = assets_root().joinpath(*parts)
-    if not path.exists():
-        raise FileNotFoundError(f"missing asset {path}")
-    return path
+    """Path of a file under the MJCF directory; raises FileNotFoundError if it is missing."""
+    return assets.path(*parts)
