@@ -79,7 +79,7 @@ def test_wheel_carries_every_mjcf_file_and_preset(tmp_path):
 def test_wheel_installs_and_runs_outside_the_repo(tmp_path):
     """Builds the wheel, installs it (not editable, offline) in a fresh venv that borrows
     this environment's dependencies, and from a directory outside the repo builds and
-    steps stand_turn. About 40 s on 2 cores."""
+    steps stand_turn and finds the presets by name. About 30 s on 2 cores."""
     wheel = _build_wheel(tmp_path)
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
@@ -97,13 +97,15 @@ def test_wheel_installs_and_runs_outside_the_repo(tmp_path):
     away.mkdir()
     script = textwrap.dedent("""
         import jax, jax.numpy as jnp, symmrl
-        from symmrl import assets, envs
+        from symmrl import assets, envs, train
         assert symmrl.__file__.startswith(VENV), symmrl.__file__
         assert "_data" in str(assets.root("mjcf")), assets.root("mjcf")
         env = envs.make("stand_turn", num_envs=2)
         s = jax.jit(env.reset)(jax.random.PRNGKey(0))
         s = jax.jit(env.step)(s, jnp.zeros((2, env.action_size)))
         assert bool(jnp.isfinite(s.obs).all())
+        cfg, _ = train.parse_args(["--config", "stand_turn"])
+        assert cfg.ppo.num_envs == 8192 and cfg.task == "stand_turn"
         print("stepped", s.obs.shape)
     """).replace("VENV", repr(str(venv)))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}

@@ -10,7 +10,10 @@ from symmrl.envs.config import ConfigError, replace_checked
 
 
 def test_names_and_make_toy():
-    assert {"door", "dribble", "slope", "stand_turn", "toy"} <= set(envs.names())
+    assert {"probe", "stand_turn", "toy"} <= set(envs.names())
+    # tasks not written yet are listed only on request (and make() says so)
+    assert not {"door", "dribble", "slope"} & set(envs.names())
+    assert {"door", "dribble", "slope"} <= set(envs.names(planned=True))
     env = envs.make("toy", episode_length=7)
     assert isinstance(env, toy.PointMass) and env.episode_length == 7
     venv = envs.make("toy", num_envs=2, randomize=False)
@@ -19,7 +22,7 @@ def test_names_and_make_toy():
 
 
 def test_unknown_task_lists_names():
-    with pytest.raises(KeyError, match=r"unknown task 'stand-turn'; choose one of: door, "):
+    with pytest.raises(KeyError, match=r"unknown task 'stand-turn'; choose one of: probe, "):
         envs.make("stand-turn")
 
 

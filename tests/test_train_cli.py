@@ -103,10 +103,13 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert glob.glob(str(run / "tb" / "events*"))
     capsys.readouterr()
     assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
-    out = capsys.readouterr().out
-    assert "return" in out
-    res = json.loads((run / "eval.json").read_text())
-    assert res["summary"]["all"]["return"]["n"] == 2
+    cap = capsys.readouterr()
+    assert "return" in cap.out and "no GPU found" not in cap.out  # both sizes given
+    assert "all: compiling the rollout" in cap.err and "all seed 2/2" in cap.err  # progress
+    text = (run / "eval.json").read_text()
+    assert "NaN" not in text  # strict JSON: null where a metric cannot be computed
+    res = json.loads(text)
+    assert res["summary"]["all"]["return"]["n"] == 2 and res["nan_reasons"] == {}
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)
@@ -162,12 +165,15 @@ def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, caps
     cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
     argv = ["--config", cfg_path, "--variant", "ppo", "--total-steps", "256", "--out",
             str(tmp_path), "--name", "run", "--time-limit", "1e-6", *TINY]
-    assert train.main(argv) == 0  # stops after the first host call (2 of 8 updates)
+    # stops after the first host call (1 of 8 updates: the first call does one), exit 3
+    assert train.main(argv) == train.EXIT_STOPPED == 3
     run = tmp_path / "run"
-    assert "stopped early (time limit) at update 2/8" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "stopped early (time limit) at update 1/8" in out and "(exit code 3)" in out
+    assert "compiling (≈10 s; the compile cache is off) ...\ncompiled in " in out
     assert os.path.exists(run / "policy" / "policy.yaml")
-    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 2
-    assert sorted(os.listdir(run / "checkpoints")) == ["2"]
+    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 1
+    assert sorted(os.listdir(run / "checkpoints")) == ["1"]
     assert train.main(["--resume", str(run), "--time-limit", "0"]) == 0
     assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 8
 
@@ -179,7 +185,8 @@ def test_time_limit_must_be_non_negative(capsys):
 
 def test_diverged_parameters_stop_the_run_without_saving_them(tmp_path, capsys):
     """Parameters poisoned with NaN from update 3 on: the run stops after the host call of
-    updates 3-4, names the seed, writes no policy, and the command exits with 1."""
+    updates 2-3 (the first call does 1), names the seed, writes no policy, and the command
+    exits with 1."""
     import jax
     import jax.numpy as jnp
 
@@ -196,11 +203,11 @@ def test_diverged_parameters_stop_the_run_without_saving_them(tmp_path, capsys):
 
     trainer.update = poisoned
     with pytest.raises(train.TrainingDiverged, match=r"seed\(s\) \[13\] became non-finite "
-                       r"during updates 3-4"):
+                       r"during updates 2-3"):
         train.run(cfg, built=(env, trainer))
     run = tmp_path / "run"
     assert not os.path.exists(run / "policy")
-    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 4
+    assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 3
     np.testing.assert_array_equal(train.finite_seeds({"w": jnp.array([[1.0], [np.inf]])}, 2),
                                   [True, False])
 
@@ -208,6 +215,6 @@ def test_diverged_parameters_stop_the_run_without_saving_them(tmp_path, capsys):
 def test_diverged_run_exits_with_1(monkeypatch, capsys):
     def boom(*a, **k):
         raise train.TrainingDiverged("the parameters of seed(s) [13] became non-finite")
-    monkeypatch.setattr(train, "run", boom)
+    monkeypatch.setattr(train, "run_status", boom)
     assert train.main(["--task", "probe", *TINY]) == 1
     assert "error: the parameters of seed(s) [13] became non-finite" in capsys.readouterr().err

@@ -30,3 +30,8 @@ def enable(path: str | None = DEFAULT) -> str | None:
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     return path
+
+
+def active() -> bool:
+    """Whether JAX's persistent compilation cache is on in this process."""
+    return bool(jax.config.jax_compilation_cache_dir)

@@ -18,7 +18,11 @@ a left/right difference. Per complete episode, from the task's per-step ``state.
 Metrics are averaged over episodes, then the symmetry index RSI = 2|X_R − X_L|/(X_R + X_L)
 compares the two sides. With several seeds each is evaluated and mean ± std reported.
 Other tasks get the mean deterministic episode return. Results are printed as a table
-and written to ``RUN_DIR/eval.json``.
+and written to ``RUN_DIR/eval.json`` (strict JSON: a metric that cannot be computed is
+``null``, and ``nan_reasons`` says why; the table prints the reason under it).
+
+``--num-envs`` and ``--episodes`` default to 256 and 2 on an accelerator, 32 and 1 on a
+CPU (a line says so). The rollout runs in chunks, with a progress bar between them.
 """
 
 from __future__ import annotations
@@ -46,10 +50,12 @@ class EvalCLI:
 
     run: str
     """Run directory (holds policy/ and config.yaml)."""
-    num_envs: int = 256
-    """Parallel evaluation envs per side (the reference uses 2000)."""
-    episodes: int = 2
-    """Episode lengths of simulation per env; only complete episodes count."""
+    num_envs: int | None = None
+    """Parallel evaluation envs per side (None: 256 on an accelerator, 32 on a CPU; the
+    reference uses 2000)."""
+    episodes: int | None = None
+    """Episode lengths of simulation per env; only complete episodes count (None: 2 on an
+    accelerator, 1 on a CPU)."""
     settle_s: float = 5.0
     """Heading error counts steps at t >= settle_s seconds of each episode (0: all)."""
     turn: float = math.pi / 2
@@ -68,11 +74,14 @@ class EvalCLI:
     """File name in the run directory."""
     compile_cache: str = compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off)."""
+    progress: bool = True
+    """Show a progress bar (stderr)."""
 
     def __post_init__(self):
         for name in ("num_envs", "episodes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or v < 1):
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if self.settle_s < 0:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
 
@@ -159,24 +168,69 @@ def seed_slice(tree: Any, meta: dict, s: int) -> Any:
     return jax.tree.map(lambda x: x[s], tree) if seeds > 1 else tree
 
 
+DEFAULTS = {"accelerator": {"num_envs": 256, "episodes": 2}, "cpu": {"num_envs": 32,
+                                                                     "episodes": 1}}
+"""``--num-envs`` / ``--episodes`` when not given, by device kind."""
+
+
+def with_defaults(args: EvalCLI, platform: str) -> tuple[EvalCLI, str | None]:
+    """``args`` with `DEFAULTS` for the fields left None, and on a CPU the line that says so."""
+    kind = "cpu" if platform == "cpu" else "accelerator"
+    fill = {k: v for k, v in DEFAULTS[kind].items() if getattr(args, k) is None}
+    note = None
+    if fill and kind == "cpu":
+        full = DEFAULTS["accelerator"]
+        note = ("no GPU found: a short evaluation on this CPU: "
+                + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in fill.items())
+                + " (on a GPU: " + ", ".join(f"--{k.replace('_', '-')} {full[k]}" for k in fill)
+                + "; the reference uses 2000 envs)")
+    return dataclasses.replace(args, **fill), note
+
+
+def _chunk(steps: int, episode_length: int) -> int:
+    """Rollout steps per jitted call: the largest divisor of ``steps`` that is at most a
+    tenth of an episode (at least 1), so the progress bar moves and each call is short."""
+    target = max(1, min(steps, episode_length // 10 or 1))
+    return max(d for d in range(1, target + 1) if steps % d == 0)
+
+
 def _rollout_fn(env, meta: dict, steps: int):
+    """``(reset, chunk)``: jitted ``key -> state`` and ``(tree, state, key) -> (state,
+    transitions of `steps` steps)`` (deterministic policy)."""
     from symmrl.ppo.rollout import rollout
 
     act = make_policy(meta, env)
+    value = lambda p, c: jnp.zeros(c.shape[:-1])
 
-    def go(tree, key):
-        value = lambda p, c: jnp.zeros(c.shape[:-1])
-        k_reset, k_roll = jax.random.split(key)
-        s0 = env.reset(k_reset)
-        _, tr = rollout(env, act, value, tree, s0, k_roll, steps, deterministic=True)
-        return tr
+    def go(tree, s0, key):
+        return rollout(env, act, value, tree, s0, key, steps, deterministic=True)
 
-    return jax.jit(go)
+    return jax.jit(env.reset), jax.jit(go)
+
+
+def _rollout(env, fns, tree, key, steps: int, bar=None):
+    """The transitions ``[steps, B]`` (NumPy) of one deterministic rollout from a reset,
+    run in chunks of `_chunk` steps by ``fns = _rollout_fn(env, meta, chunk)``; ``bar``
+    (tqdm) advances by the env steps of each chunk."""
+    k_reset, k_roll = jax.random.split(key)
+    reset, go = fns
+    n = _chunk(steps, int(env.episode_length))
+    s = reset(k_reset)
+    parts = []
+    for i in range(steps // n):
+        s, tr = go(tree, s, jax.random.fold_in(k_roll, i))
+        parts.append(jax.device_get(tr))
+        if bar is not None:
+            bar.update(n * env.num_envs)
+    return jax.tree.map(lambda *xs: np.concatenate(xs, 0), *parts)
 
 
 def evaluate(args: EvalCLI) -> dict[str, Any]:
-    """Runs the evaluation; returns the JSON-able results."""
+    """Runs the evaluation; returns the results (NaN where a metric cannot be computed:
+    `to_json` makes them null, ``results["nan_reasons"]`` says why)."""
     from symmrl.envs import make
+
+    args, _ = with_defaults(args, jax.default_backend())
 
     meta, tree = load_policy_dir(args.run)
     task, seeds = meta["task"], int(meta.get("seeds", 1))
@@ -194,10 +248,21 @@ def evaluate(args: EvalCLI) -> dict[str, Any]:
             kw = {**kw, "init_clock": (float(overrides.get("init_clock", 0.0)) + 0.5) % 1.0}
         env = make(task, num_envs=args.num_envs, **kw)
         steps = args.episodes * env.episode_length
-        go = _rollout_fn(env, meta, steps)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
+        fns = _rollout_fn(env, meta, _chunk(steps, int(env.episode_length)))
+        if args.progress:
+            print(f"{side}: compiling the rollout (≈{_compile_estimate(task)} s; "
+                  f"{'cached next time' if compile_cache.active() else 'the compile cache is off'})"
+                  f", then {steps} steps x {args.num_envs} envs per seed", file=sys.stderr,
+                  flush=True)
         for s in range(seeds):
-            tr = jax.device_get(go(seed_slice(tree, meta, s), jax.random.PRNGKey(args.seed + s)))
+            bar = _bar(f"{side} seed {s + 1}/{seeds}", steps * args.num_envs, args.progress)
+            try:
+                tr = _rollout(env, fns, seed_slice(tree, meta, s),
+                              jax.random.PRNGKey(args.seed + s), steps, bar)
+            finally:
+                if bar is not None:
+                    bar.close()
             done = np.maximum(tr.terminated, tr.truncated)
             if turn is None:
                 n = done.sum()
@@ -217,12 +282,75 @@ def evaluate(args: EvalCLI) -> dict[str, Any]:
             for k in ("heading_error", "cot")}
     results["summary"] = summary
     results["per_seed"] = per_side
+    results["nan_reasons"] = nan_reasons(results)
     return results
+
+
+def _compile_estimate(task: str) -> int:
+    from symmrl.train import compile_estimate
+
+    return compile_estimate(task, jax.default_backend())
+
+
+def _bar(desc: str, total: int, on: bool):
+    """A tqdm bar on stderr counting env steps, or None (``--no-progress``)."""
+    if not on:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, dynamic_ncols=True,
+                file=sys.stderr)
 
 
 def _mean_std(xs: list[float]) -> dict[str, float]:
     a = np.asarray(xs, np.float64)
     return {"mean": float(np.mean(a)), "std": float(np.std(a)), "n": len(xs)}
+
+
+def nan_reasons(results: dict[str, Any]) -> dict[str, str]:
+    """``{"<side>/<metric>": why it is NaN}`` for every NaN mean in ``results["summary"]``."""
+    settings = results["settings"]
+    per_side = results["per_seed"]
+    out = {}
+
+    def why(side: str, metric: str) -> str:
+        seeds = per_side.get(side, [])
+        if seeds and all(m.get("episodes", 1) == 0 for m in seeds):
+            return (f"no episode ended within the {settings['episodes']} episode length(s) "
+                    "simulated (raise --episodes)")
+        if metric == "heading_error":
+            return (f"no complete episode lasted past --settle-s {settings['settle_s']} s "
+                    "(the robot fell or was reset sooner; lower --settle-s)")
+        bad = [i for i, m in enumerate(seeds) if not math.isfinite(m.get(metric, math.nan))]
+        if bad and len(bad) < len(seeds):
+            return f"NaN for seed index(es) {bad}"
+        return "no complete episode to average over"
+
+    for side, ms in results["summary"].items():
+        for metric, v in ms.items():
+            if isinstance(v, dict) and not math.isfinite(v["mean"]):
+                if side == "rsi":
+                    sides = [s for s in ("left", "right")
+                             if not math.isfinite(results["summary"][s][metric]["mean"])]
+                    out[f"rsi/{metric}"] = (
+                        f"{metric} is NaN on the {' and '.join(sides)} side(s)" if sides else
+                        f"{metric} is 0 on both sides (RSI divides by their sum)")
+                else:
+                    out[f"{side}/{metric}"] = why(side, metric)
+    return out
+
+
+def to_json(x: Any) -> Any:
+    """``x`` with every non-finite float as None (JSON ``null``), for strict JSON."""
+    if isinstance(x, dict):
+        return {k: to_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_json(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
 
 
 def format_table(results: dict[str, Any]) -> str:
@@ -233,23 +361,29 @@ def format_table(results: dict[str, Any]) -> str:
                  for k, v in ms.items()]
         rows.append(f"{side:>6} | " + " | ".join(cells))
     head = f"{results['task']} / {results['variant']} ({results['seeds']} seed(s))"
-    return "\n".join([head, *rows])
+    notes = [f"  {k} is NaN (null in JSON): {v}" for k, v in results.get("nan_reasons",
+                                                                        {}).items()]
+    return "\n".join([head, *rows, *notes])
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(EvalCLI, args=argv)
+        args, note = with_defaults(args, jax.default_backend())
+        if note:
+            print(note, flush=True)
         compile_cache.enable(args.compile_cache)
         results = evaluate(args)
     except SystemExit as e:
         return int(e.code or 0)
     except (ValueError, KeyError, NotImplementedError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"error: {msg}", file=sys.stderr)
         return 2
     print(format_table(results))
     path = os.path.join(args.run, args.out)
     with open(path, "w") as f:
-        json.dump(results, f, indent=2)
+        json.dump(to_json(results), f, indent=2, allow_nan=False)
     print(f"saved {path}")
     return 0
 

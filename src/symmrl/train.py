@@ -2,21 +2,27 @@
 
 Examples::
 
-  python -m symmrl.train --task stand_turn --variant eqic --config configs/stand_turn.yaml
-  python -m symmrl.train --task probe --variant aug --config configs/probe.yaml --seeds 3
+  python -m symmrl.train --task stand_turn --variant eqic --config stand_turn
+  python -m symmrl.train --task probe --variant aug --config probe --seeds 3
   python -m symmrl.train --resume runs/probe-aug-s13-20250101-120000 --total-steps 200000
 
-Settings are resolved as: dataclass defaults (reference stand-turning values) < the YAML
-preset (``--config``; or, when resuming, the run's own ``config.yaml``) < command-line
+Settings are resolved as: dataclass defaults (reference stand-turning values; on a CPU a
+small first run instead, see `cpu_first_run`) < the YAML preset (``--config``, a shipped
+preset by name or a file; or, when resuming, the run's own ``config.yaml``) < command-line
 flags. The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
 (TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
 and, at the end, ``policy/`` (normaliser + actor parameters, dense export for eqic).
 ``--time-limit SECONDS``, SIGTERM or Ctrl-C stop at the next host call and still write
-the checkpoint and ``policy/``; ``--resume`` goes on from there. Non-finite parameters
-stop the run at once (`TrainingDiverged`, exit code 1) and are not saved.
+the checkpoint and ``policy/`` (exit code 3); ``--resume`` goes on from there. A second
+SIGTERM / Ctrl-C exits at once without saving (exit code 128 + the signal's number).
+Non-finite parameters stop the run at once (`TrainingDiverged`, exit code 1) and are not
+saved.
 
-This module is the Python outside: it builds the env and `Trainer`, then alternates
-jitted calls of ``updates_per_call`` PPO updates with logging and checkpoints.
+This module is the Python outside: it builds the env and `Trainer`, compiles one program
+of up to ``updates_per_call`` PPO updates (`symmrl.ppo.parallel.sharded_loop`), then
+alternates calls of it with logging and checkpoints. Each call does as many updates as
+fit in about `CALL_SECONDS` of wall time (measured on the previous call), so a signal is
+answered within about that long.
 """
 
 from __future__ import annotations
@@ -37,8 +43,27 @@ import numpy as np
 import tyro
 import yaml
 
-from symmrl import compile_cache
+from symmrl import assets, compile_cache
 from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
+
+EXIT_DONE, EXIT_DIVERGED, EXIT_USAGE, EXIT_STOPPED = 0, 1, 2, 3
+"""Exit codes of the command; a second signal N exits with 128 + N."""
+EXIT_CODES = (
+    "exit codes: 0 finished; 1 diverged (non-finite parameters, not saved); 2 bad settings; "
+    "3 stopped early by SIGTERM, Ctrl-C or --time-limit (checkpoint and policy saved; "
+    "--resume RUN_DIR continues); 128+N a second signal N (130: Ctrl-C, 143: SIGTERM) "
+    "ended it at once, without saving")
+
+CALL_SECONDS = 10.0
+"""Wall-time target of one host call: it does as many updates (at most updates_per_call)
+as the previous call's rate fits into this, so signals are answered about this soon."""
+
+CPU_FIRST_RUN = {"num_envs": 64, "updates": 100, "checkpoint_every": 50}
+"""Defaults on a CPU when no --config / --resume is given: a few minutes, not days."""
+
+COMPILE_SECONDS = {("cpu", "stand_turn"): 45, ("gpu", "stand_turn"): 60, ("cpu", None): 10,
+                   (None, None): 30}
+"""Rough first-time compile times of one training program, s (2-core CPU; H100)."""
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
@@ -52,7 +77,8 @@ class TrainCLI:
 
     train: Annotated[TrainConfig, tyro.conf.OmitArgPrefixes]
     config: str | None = None
-    """YAML preset (configs/<task>.yaml): a partial TrainConfig, optional 'env:' section."""
+    """YAML preset: a shipped preset by name (e.g. stand_turn) or a file; a partial
+    TrainConfig, optional 'env:' section."""
     resume: str | None = None
     """Continue the run in this directory from its latest checkpoint (same numbers)."""
     env: tuple[str, ...] = ()
@@ -61,16 +87,31 @@ class TrainCLI:
 
 
 def _tasks() -> tuple[str, ...]:
+    """The tasks that can be trained (not the planned ones)."""
     from symmrl.envs import names
 
     return names()
 
 
+def _presets() -> tuple[str, ...]:
+    """Shipped presets whose task exists (or that are not named after a task)."""
+    from symmrl.envs import names
+
+    planned = set(names(planned=True)) - set(_tasks())
+    return tuple(p for p in assets.preset_names() if p not in planned)
+
+
 def check_task(task: str) -> None:
     """Raises ValueError naming the registered tasks if ``task`` is not one."""
+    from symmrl.envs import names
+
     tasks = _tasks()
-    if task not in tasks:
-        raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
+    if task in tasks:
+        return
+    if task in names(planned=True):
+        raise ValueError(f"task {task!r} is not implemented yet; choose one of: "
+                         f"{', '.join(tasks)}")
+    raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
 
 
 def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
@@ -87,25 +128,37 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
       ValueError: on a bad value (the message names the allowed ones).
       SystemExit: from tyro on unknown flags or --help.
     """
+    cfg, resume, _ = _parse(argv)
+    return cfg, resume
+
+
+def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | None]:
+    """`parse_args` plus the line that says the CPU first-run defaults are in use."""
     argv = list(sys.argv[1:] if argv is None else argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--config", default=None)
     pre.add_argument("--resume", default=None)
+    pre.add_argument("--distributed", action="store_true")
+    for flag in ("num-envs", "num-steps", "total-steps", "checkpoint-every"):
+        pre.add_argument(f"--{flag}", f"--{flag.replace('-', '_')}", default=None)
     known, _ = pre.parse_known_args(argv)
-    base = TrainConfig()
+    base, note = TrainConfig(), None
     if known.resume:
         path = os.path.join(known.resume, "config.yaml")
         if not os.path.exists(path):
             raise ValueError(f"--resume {known.resume}: no config.yaml there (not a run dir?)")
         base = load_yaml_config(path)
     elif known.config:
-        if not os.path.exists(known.config):
-            raise ValueError(f"--config {known.config}: no such file")
-        base = load_yaml_config(known.config)
+        base = load_yaml_config(assets.preset(known.config, listed=_presets()))
+    elif not known.distributed and _platform() == "cpu":
+        base, note = cpu_first_run(base, known)
     description = (
-        f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\nvariants: ppo (MLP actor-critic), "
-        "aug (MLPs + minibatches augmented with their mirror images), eqic (equivariant actor "
-        "with tied std, invariant critic)"
+        f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\npresets (--config NAME): "
+        f"{', '.join(_presets())}.\n\nvariants: ppo (MLP actor-critic), aug (MLPs + "
+        "minibatches augmented with their mirror images), eqic (equivariant actor with tied "
+        "std, invariant critic).\n\nOn a CPU without --config or --resume the defaults are a "
+        f"small first run ({CPU_FIRST_RUN['num_envs']} envs, {CPU_FIRST_RUN['updates']} "
+        "updates); --config stand_turn gives the full reference run.\n\n" + EXIT_CODES + "."
     )
     cli = tyro.cli(TrainCLI, args=argv, description=description,
                    default=TrainCLI(train=base, config=known.config, resume=known.resume))
@@ -121,7 +174,49 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
         if changed:
             raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
                              f"{', '.join(RESUMABLE)} may differ")
-    return cfg, cli.resume
+    return cfg, cli.resume, note
+
+
+def _platform() -> str:
+    """The default JAX backend: ``cpu``, ``gpu`` or ``tpu`` (starts the backends)."""
+    import jax
+
+    return jax.default_backend()
+
+
+def _positive_int(text: str | None) -> int | None:
+    try:
+        v = int(str(text).replace("_", ""))
+    except ValueError:
+        return None
+    return v if v > 0 else None
+
+
+def cpu_first_run(base: TrainConfig, flags: argparse.Namespace) -> tuple[TrainConfig, str]:
+    """``base`` with the `CPU_FIRST_RUN` defaults (a flag given on the command line keeps
+    its say: ``flags`` holds the pre-parsed ``num_envs``, ``num_steps``, ``total_steps``,
+    ``checkpoint_every``), and the line that tells the user."""
+    num_envs = _positive_int(flags.num_envs) or CPU_FIRST_RUN["num_envs"]
+    num_steps = _positive_int(flags.num_steps) or base.ppo.num_steps
+    updates = CPU_FIRST_RUN["updates"]
+    cfg = dataclasses.replace(
+        base, ppo=dataclasses.replace(base.ppo, num_envs=num_envs),
+        total_steps=updates * num_envs * num_steps,
+        checkpoint_every=CPU_FIRST_RUN["checkpoint_every"])
+    changed = []
+    if flags.num_envs is None:
+        changed.append(f"{num_envs} envs (--num-envs; full run {base.ppo.num_envs})")
+    if flags.total_steps is None:
+        changed.append(f"{updates} updates = {cfg.total_steps:,} steps (--total-steps; full "
+                       f"run {base.total_steps:,})")
+    if flags.checkpoint_every is None:
+        changed.append(f"checkpoint every {cfg.checkpoint_every} updates")
+    note = None
+    if changed:
+        note = ("no GPU found: small first-run defaults on this CPU: " + ", ".join(changed)
+                + ". The full run: --config stand_turn on a GPU (pip install "
+                "'symmrl[cuda12]'), or set these flags.")
+    return cfg, note
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
@@ -152,10 +247,17 @@ def _new_run_dir(cfg: TrainConfig) -> str:
 class _StopFlag:
     """Asks the training loop to stop at the next host call: after ``time_limit`` seconds
     (0: never) or on SIGTERM / SIGINT, so that ``timeout`` or Ctrl-C still leave a final
-    checkpoint and policy. A second signal interrupts at once."""
+    checkpoint and policy. A second signal exits the process at once (exit code
+    128 + signal number), without saving; ``where`` names the run directory in the
+    messages."""
 
-    def __init__(self, time_limit: float):
+    def __init__(self, time_limit: float, where: str = ""):
         self.deadline = time.monotonic() + time_limit if time_limit else None
+        self.where = where
+        self.busy = "the current host call"
+        """What the first signal waits for (the loop sets it: compiling, a call)."""
+        self.saved: int | None = None
+        """The update of the newest checkpoint (the loop keeps it; for the messages)."""
         self.signal: str | None = None
         self.old: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
@@ -163,10 +265,17 @@ class _StopFlag:
                 self.old[sig] = signal.signal(sig, self._handle)
 
     def _handle(self, signum, frame):
-        if self.signal is not None:  # second signal: the previous behaviour
-            self.restore()
-            signal.raise_signal(signum)
-        self.signal = signal.Signals(signum).name
+        name = signal.Signals(signum).name
+        again = " (Ctrl-C)" if signum == signal.SIGINT else ""
+        if self.signal is not None:  # second signal: out now
+            last = self.saved
+            _say(f"\n{name} again: exiting now without saving (exit code {128 + signum}); "
+                 + (f"--resume {self.where} continues from update {last}\n"
+                    if last is not None else "no checkpoint was written yet\n"))
+            os._exit(128 + signum)
+        self.signal = name
+        _say(f"\n{name}: stopping after {self.busy} and saving; send it again{again} to exit "
+             "at once without saving\n")
 
     def reason(self) -> str | None:
         if self.signal:
@@ -175,10 +284,71 @@ class _StopFlag:
             return "time limit"
         return None
 
+    def seconds_left(self) -> float | None:
+        return None if self.deadline is None else self.deadline - time.monotonic()
+
     def restore(self) -> None:
         for sig, handler in self.old.items():
             signal.signal(sig, handler)
         self.old = {}
+
+
+def _say(text: str) -> None:
+    """Writes to stderr from a signal handler (no buffered-stream re-entry)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, RuntimeError):
+            pass
+    try:
+        os.write(sys.stderr.fileno(), text.encode())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _in_thread(fn: Any) -> Any:
+    """``fn()`` run in a worker thread while the main thread waits in short, interruptible
+    steps, so signal handlers run during a long compile or XLA call."""
+    out: dict[str, Any] = {}
+
+    def target():
+        try:
+            out["value"] = fn()
+        except BaseException as e:  # re-raised in the caller's thread
+            out["error"] = e
+
+    t = threading.Thread(target=target, name="symmrl-train-wait", daemon=True)
+    t.start()
+    while t.is_alive():
+        t.join(0.2)
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
+
+
+def compile_estimate(task: str, platform: str) -> int:
+    """A rough first-time compile time, s (`COMPILE_SECONDS`)."""
+    for key in ((platform, task), (platform, None), (None, None)):
+        if key in COMPILE_SECONDS:
+            return COMPILE_SECONDS[key]
+    return COMPILE_SECONDS[(None, None)]
+
+
+def updates_this_call(u: int, cfg: TrainConfig, per_update: float | None,
+                      seconds_left: float | None) -> int:
+    """How many updates the next host call does: at most ``updates_per_call``, the rest of
+    the run, up to the next checkpoint, and (once ``per_update`` seconds are measured)
+    what fits in `CALL_SECONDS` and in the time limit's ``seconds_left``; at least 1. The
+    first call (nothing measured) does 1."""
+    k = min(cfg.updates_per_call, cfg.num_updates - u)
+    if cfg.checkpoint_every:  # land exactly on checkpoint steps
+        k = min(k, cfg.checkpoint_every - u % cfg.checkpoint_every)
+    if per_update is None:
+        return 1
+    k = min(k, int(CALL_SECONDS / max(per_update, 1e-9)))
+    if seconds_left is not None:
+        k = min(k, int(max(seconds_left, 0.0) / max(per_update, 1e-9)))
+    return max(k, 1)
 
 
 class TrainingDiverged(RuntimeError):
@@ -216,6 +386,12 @@ def build(cfg: TrainConfig):
 
 def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None) -> str:
     """Trains (or continues) a run; returns its directory. ``built``: `build(cfg)`."""
+    return run_status(cfg, resume, built)[0]
+
+
+def run_status(cfg: TrainConfig, resume: str | None = None,
+               built: tuple | None = None) -> tuple[str, str | None]:
+    """`run`, returning ``(run_dir, why it stopped early or None)``."""
     from symmrl.ppo import parallel
     from symmrl.ppo.checkpoint import Checkpointer, save_policy
     from symmrl.ppo.logging import RunLogger
@@ -225,31 +401,44 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
     run_dir = resume or _new_run_dir(cfg)
     mesh = parallel.make_mesh(cfg.devices or None)
     parallel.check_divisible(cfg.ppo.num_envs, mesh)
-    state = trainer.init_seeds(cfg.seed, cfg.seeds)
-    ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
-    start = 0
-    if resume:
-        state = ckpt.restore(state)
-        start = int(np.max(np.asarray(state.update)))
-    state = parallel.shard_state(state, mesh, cfg.seeds)
-    with open(os.path.join(run_dir, "config.yaml"), "w") as f:
-        yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
-    total = cfg.num_updates
-    log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress)
-    log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
-              f"updates {start}->{total}, {mesh.devices.size} {mesh.devices.flat[0].platform} "
-              f"device(s)")
-    runners: dict[int, Any] = {}
-    u = start
-    stop = _StopFlag(cfg.time_limit)
+    stop = _StopFlag(cfg.time_limit, run_dir)
+    log = ckpt = None
     try:
-        while u < total:
-            k = min(cfg.updates_per_call, total - u)
-            if cfg.checkpoint_every:  # land exactly on checkpoint steps (same chunks on resume)
-                k = min(k, cfg.checkpoint_every - u % cfg.checkpoint_every)
-            if k not in runners:
-                runners[k] = parallel.sharded_runner(trainer, k, mesh, state, cfg.seeds)
-            state, metrics = runners[k](state)
+        state = trainer.init_seeds(cfg.seed, cfg.seeds)
+        ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
+        start = 0
+        if resume:
+            state = ckpt.restore(state)
+            start = int(np.max(np.asarray(state.update)))
+            stop.saved = ckpt.latest_step()
+        state = parallel.shard_state(state, mesh, cfg.seeds)
+        with open(os.path.join(run_dir, "config.yaml"), "w") as f:
+            yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+        total = cfg.num_updates
+        log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress)
+        platform = mesh.devices.flat[0].platform
+        log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
+                  f"updates {start}->{total}, {mesh.devices.size} {platform} device(s)")
+        u = start
+        if u < total:
+            loop = parallel.sharded_loop(trainer, cfg.updates_per_call, mesh, state, cfg.seeds)
+            cached = ("cached next time" if compile_cache.active() else
+                      "the compile cache is off")
+            estimate = compile_estimate(cfg.task, platform)
+            log.write(f"compiling (≈{estimate} s; {cached}) ...")
+            stop.busy = f"compiling (≈{estimate} s)"
+            t0 = time.monotonic()
+            step = _in_thread(lambda: loop.lower(state, np.int32(1)).compile())
+            log.write(f"compiled in {time.monotonic() - t0:.1f} s")
+            log.restart_clock()  # the first call's steps/s leaves the compile out
+            stop.busy = f"the current host call (at most about {CALL_SECONDS:.0f} s)"
+        per_update = None
+        while u < total and stop.signal is None:
+            k = updates_this_call(u, cfg, per_update, stop.seconds_left())
+            t0 = time.monotonic()
+            state, metrics = _in_thread(lambda: jax_ready(step(state, np.int32(k))))
+            per_update = (time.monotonic() - t0) / k
+            metrics = {key: np.asarray(v)[..., :k] for key, v in metrics.items()}
             log.log_updates(u, metrics)
             ok = finite_seeds(state.params, cfg.seeds)
             if not ok.all():
@@ -264,26 +453,38 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
                 ckpt.save(u, state)
+                stop.saved = u
             if stop.reason():
                 break
-        if u < total:
-            log.write(f"stopped early ({stop.reason()}) at update {u}/{total}; "
-                      f"continue with --resume {run_dir}")
+        why = stop.reason() if u < total else None
+        if why:
+            log.write(f"stopped early ({why}) at update {u}/{total}; continue with "
+                      f"--resume {run_dir} (exit code {EXIT_STOPPED})")
         if ckpt.latest_step() != u:
             ckpt.save(u, state)
         save_policy(os.path.join(run_dir, "policy"), trainer, state, policy_meta(cfg, trainer))
     finally:
         stop.restore()
-        log.close()
-        ckpt.close()
-    print(f"done: {run_dir}", flush=True)
-    return run_dir
+        if log is not None:
+            log.close()
+        if ckpt is not None:
+            ckpt.close()
+    print(f"done: {run_dir}" if why is None else f"saved: {run_dir}", flush=True)
+    return run_dir, why
+
+
+def jax_ready(tree: Any) -> Any:
+    """``tree`` once every array in it is computed."""
+    import jax
+
+    return jax.block_until_ready(tree)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
+    """The command; bad settings print ``error: ...`` and return 2 (no traceback). Returns
+    `EXIT_STOPPED` (3) when a signal or the time limit stopped the run early."""
     try:
-        cfg, resume = parse_args(argv)
+        cfg, resume, note = _parse(argv)
         from symmrl.ppo import parallel
 
         compile_cache.enable(cfg.compile_cache)
@@ -297,13 +498,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, KeyError, NotImplementedError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {msg}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except KeyboardInterrupt:  # Ctrl-C while building, before training started
+        print("interrupted before training started", file=sys.stderr)
+        return 128 + signal.SIGINT
+    if note:
+        print(note, flush=True)
     try:
-        run(cfg, resume, built)
+        _, why = run_status(cfg, resume, built)
     except TrainingDiverged as e:
         print(f"error: {e}", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_DIVERGED
+    return EXIT_STOPPED if why else EXIT_DONE
 
 
 __all__ = [
@@ -313,11 +519,14 @@ __all__ = [
     "TrainingDiverged",
     "build",
     "check_task",
+    "cpu_first_run",
     "finite_seeds",
     "load_yaml_config",
     "main",
     "parse_args",
     "run",
+    "run_status",
+    "updates_this_call",
 ]
 
 if __name__ == "__main__":

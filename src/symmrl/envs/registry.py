@@ -52,9 +52,11 @@ _REGISTRY: dict[str, TaskSpec | _Lazy] = dict(_BUILTIN)
 _resolving: str | None = None  # the built-in task whose module is being imported
 
 
-def names() -> tuple[str, ...]:
-    """Registered task names, sorted."""
-    return tuple(sorted(_REGISTRY))
+def names(planned: bool = False) -> tuple[str, ...]:
+    """Registered task names, sorted; ``planned=True`` adds the built-in tasks that are not
+    implemented yet (``make`` raises NotImplementedError for them)."""
+    return tuple(sorted(k for k, v in _REGISTRY.items()
+                        if planned or not (isinstance(v, _Lazy) and v.module is None)))
 
 
 def register(name: str, factory: Callable[..., Env], config_cls: type) -> None:

@@ -172,7 +172,8 @@ class TrainConfig:
     distributed: bool = False
     """Multi-host: call jax.distributed.initialize() first (coordinator from the environment)."""
     updates_per_call: int = 10
-    """PPO updates per jitted host call (lax.scan); logging happens between calls."""
+    """At most this many PPO updates per jitted host call (fewer where a call would take
+    over 10 s, so signals are answered soon); logging happens between calls."""
     checkpoint_every: int = 500
     """Save a checkpoint every this many updates (and always at the end); 0: only at the end."""
     keep_checkpoints: int = 3

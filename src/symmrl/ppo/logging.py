@@ -6,7 +6,8 @@ and seed (``metrics.csv``), TensorBoard scalars (``tb/``; tag prefix ``seed<i>/`
 several seeds), and advances the bar (steps, SPS, ETA, latest mean episode return).
 
 ``sps`` is the rate of the latest host call: its env steps over the wall time since the
-previous call returned (the first call's includes compilation). ``wall_time`` is the
+previous call returned, or since `RunLogger.restart_clock` (``symmrl.train`` calls it
+after compiling, so the first rate leaves the compile out). ``wall_time`` is the
 time since the logger started, so overall rates come from the CSV.
 """
 
@@ -53,6 +54,11 @@ class RunLogger:
             self.bar = tqdm(total=total_updates * steps_per_update,
                             initial=start_update * steps_per_update, unit="step",
                             unit_scale=True, dynamic_ncols=True, file=sys.stderr)
+
+    def restart_clock(self) -> None:
+        """The next call's ``sps`` counts from now (e.g. after compiling, so the first
+        logged rate leaves the compile out)."""
+        self._t_last = self._clock()
 
     def _open_csv(self, fields: list[str]) -> None:
         exists = os.path.exists(self.csv_path) and os.path.getsize(self.csv_path) > 0

@@ -97,3 +97,19 @@ def sharded_runner(trainer: Any, k: int, mesh: Mesh, state_like: Any, seeds: int
     replicated = NamedSharding(mesh, PartitionSpec())
     return jax.jit(fn, in_shardings=(shardings,), out_shardings=(shardings, replicated),
                    donate_argnums=0)
+
+
+def sharded_loop(trainer: Any, k_max: int, mesh: Mesh, state_like: Any, seeds: int = 1):
+    """Like `sharded_runner`, but the number of updates is an argument: a jitted
+    ``(state, n) -> (state, metrics)`` of ``n <= k_max`` updates
+    (`Trainer.run_updates_upto`), one compiled program for every ``n``. Metrics are
+    ``[k_max]`` (``[S, k_max]`` with seeds); rows from ``n`` on are NaN. Donates the state.
+    """
+    check_divisible(trainer.cfg.num_envs, mesh)
+    fn = lambda s, n: trainer.run_updates_upto(s, n, k_max)
+    if seeds > 1:
+        fn = jax.vmap(fn, in_axes=(0, None))
+    shardings = state_shardings(state_like, mesh, seeds)
+    replicated = NamedSharding(mesh, PartitionSpec())
+    return jax.jit(fn, in_shardings=(shardings, replicated),
+                   out_shardings=(shardings, replicated), donate_argnums=0)

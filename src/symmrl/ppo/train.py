@@ -11,7 +11,9 @@ and exposes pure functions of the `TrainState`:
   group elements (see `symmrl.ppo.losses`); finally the normalisers absorb the
   rollout's observations;
 * `Trainer.runner(k, seeds)`: a jitted, buffer-donating `lax.scan` of ``k`` updates, vmapped
-  over seeds when ``seeds > 1``.
+  over seeds when ``seeds > 1``;
+* `Trainer.run_updates_upto(state, n, k_max)`: a run-time number ``n <= k_max`` of updates
+  in one program (`symmrl.train` sizes its host calls with it).
 
 Normalisation: the rollout and the update both use the statistics from before the
 rollout (so the first epoch's ratio is exactly 1); the statistics are then updated with
@@ -251,6 +253,24 @@ class Trainer:
             return self.update(s.replace(key=key), sub)
 
         return jax.lax.scan(body, state, None, length=k)
+
+    def run_updates_upto(self, state: TrainState, n: jax.Array, k_max: int
+                         ) -> tuple[TrainState, dict]:
+        """``n`` updates (a traced int in ``1..k_max``) in one `lax.fori_loop`, so one
+        compiled program serves every count. Metrics ``[k_max]``; rows ``>= n`` are NaN.
+        Each update is the same computation as in `run_updates`."""
+        update = jax.jit(self.update)  # traced once: eval_shape's trace is reused in body
+        key, sub = jax.random.split(state.key)
+        shapes = jax.eval_shape(update, state.replace(key=key), sub)[1]
+        buf = jax.tree.map(lambda m: jnp.full((k_max, *m.shape), jnp.nan, m.dtype), shapes)
+
+        def body(i, carry):
+            s, buf = carry
+            key, sub = jax.random.split(s.key)
+            s, m = update(s.replace(key=key), sub)
+            return s, jax.tree.map(lambda b, x: b.at[i].set(x), buf, m)
+
+        return jax.lax.fori_loop(0, jnp.minimum(n, k_max), body, (state, buf))
 
     def runner(self, k: int, seeds: int = 1):
         """A jitted ``state -> (state, metrics)`` of ``k`` updates; donates the state.
