@@ -225,14 +225,16 @@ def _rollout(env, fns, tree, key, steps: int, bar=None):
     return jax.tree.map(lambda *xs: np.concatenate(xs, 0), *parts)
 
 
-def evaluate(args: EvalCLI) -> dict[str, Any]:
+def evaluate(args: EvalCLI, say: Any = None) -> dict[str, Any]:
     """Runs the evaluation; returns the results (NaN where a metric cannot be computed:
-    `to_json` makes them null, ``results["nan_reasons"]`` says why)."""
+    `to_json` makes them null, ``results["nan_reasons"]`` says why). ``say(line)``, if
+    given, gets the line about the CPU defaults (`with_defaults`)."""
     from symmrl.envs import make
 
-    args, _ = with_defaults(args, jax.default_backend())
-
     meta, tree = load_policy_dir(args.run)
+    args, note = with_defaults(args, jax.default_backend())
+    if note and say is not None:
+        say(note)
     task, seeds = meta["task"], int(meta.get("seeds", 1))
     from symmrl.train import parse_overrides
 
@@ -369,11 +371,8 @@ def format_table(results: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = tyro.cli(EvalCLI, args=argv)
-        args, note = with_defaults(args, jax.default_backend())
-        if note:
-            print(note, flush=True)
         compile_cache.enable(args.compile_cache)
-        results = evaluate(args)
+        results = evaluate(args, say=lambda line: print(line, flush=True))
     except SystemExit as e:
         return int(e.code or 0)
     except (ValueError, KeyError, NotImplementedError) as e:
