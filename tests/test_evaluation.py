@@ -157,10 +157,10 @@ def test_train_evaluator_logs_eval_columns(tmp_path):
 
     argv = ["--task", "probe", "--variant", "ppo", "--config", "configs/probe.yaml",
             "--total-steps", str(64 * 24 * 6), "--out", str(tmp_path), "--name", "r",
-            "--no-progress", "--updates-per-call", "2", "--eval-every", "4",
+            "--no-progress", "--updates-per-call", "1", "--eval-every", "4",
             "--eval-envs", "8", "--checkpoint-every", "0"]
     assert train.main(argv) == 0
     rows = list(csv.DictReader(open(tmp_path / "r" / "metrics.csv")))
     filled = [int(r["update"]) for r in rows if r["eval/all/return"] != ""]
-    assert filled == [2, 4], filled  # the first host call, then every 4 updates
+    assert filled == [1, 4], filled  # the first host call, then every 4 updates
     assert float(rows[3]["eval/all/return"]) > 0

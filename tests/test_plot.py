@@ -5,6 +5,7 @@ import os
 import pytest
 import yaml
 
+from symmrl import plot
 from symmrl.plot import main, read_curve
 
 
@@ -69,3 +70,22 @@ def test_columns_logged_on_some_rows_only(tmp_path):
                                    "2,200,0,5.0\n3,300,0,\n4,400,0,7.0\n")
     steps, mean, _, _ = read_curve(str(d), "eval/all/return")
     assert steps == [200.0, 400.0] and mean == [5.0, 7.0]
+
+
+def _same_run(path, variant="eqic"):
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(yaml.safe_dump({"variant": variant, "task": "probe",
+                                                      "seeds": 1}))
+    (path / "metrics.csv").write_text("update,env_steps,seed,episode/return\n1,10,0,1.0\n")
+    return str(path)
+
+
+def test_legend_tells_runs_of_the_same_settings_apart_by_directory(tmp_path):
+    a, b = _same_run(tmp_path / "a"), _same_run(tmp_path / "b")
+    c = _same_run(tmp_path / "c", "ppo")
+    assert plot.labels([a, b, c]) == ["eqic (probe, 1 seed(s)): a",
+                                      "eqic (probe, 1 seed(s)): b", "ppo (probe, 1 seed(s))"]
+    d = _same_run(tmp_path / "x" / "a")  # the same last component: the whole path
+    assert plot.labels([a, d]) == [f"eqic (probe, 1 seed(s)): {a}",
+                                   f"eqic (probe, 1 seed(s)): {d}"]
+    assert main([a, b, "--out", str(tmp_path / "p.png")]) == 0

@@ -171,15 +171,19 @@ def evaluate(args: EvalCLI, log=print) -> dict[str, Any]:
         discard=size["discard"], settle_s=args.settle_s, seed=args.seed,
         progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"))
     settle = proto.settle_s if args.settle_s is None else args.settle_s
-    notes = {}
-    for cond, ms in res["summary"].items():
-        for k, v in ms.items():
-            if isinstance(v["mean"], float) and math.isnan(v["mean"]):
-                notes[f"{cond}/{k}"] = proto.notes.get(k.split("/")[-1], "NaN: no valid value")
+    notes = nan_notes(res["summary"], proto.notes)
     return {"task": task, "variant": meta["variant"], "seeds": seeds,
             "settings": {**dataclasses.asdict(args), **size, "settle_s": settle},
             "protocol_note": note, "env": overrides, "summary": res["summary"],
             "per_seed": res["per_seed"], "notes": notes}
+
+
+def nan_notes(summary: dict[str, Any], reasons: dict[str, str]) -> dict[str, str]:
+    """``{"<row>/<metric>": why}`` for every NaN mean of the summary (``reasons``: the
+    protocol's sentence per metric)."""
+    return {f"{row}/{k}": reasons.get(k, "NaN: no valid value (no episode completed?)")
+            for row, ms in summary.items() for k, v in ms.items()
+            if isinstance(v["mean"], float) and math.isnan(v["mean"])}
 
 
 def to_json(x: Any) -> Any:
