@@ -139,7 +139,7 @@ class NanGuard(Wrapper):
 
     def reset(self, key: jax.Array) -> State:
         s = self.env.reset(key)
-        return s.replace(metrics={**s.metrics, "nan_resets": jnp.zeros(())})
+        return s.replace(metrics={**s.metrics, "nan_resets": jnp.zeros((), jnp.float32)})
 
     def step(self, state: State, action: jax.Array) -> State:
         s = self.env.step(state, action)
