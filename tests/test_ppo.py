@@ -2,8 +2,10 @@
 variant solves the probe task (symmrl.ppo.train)."""
 
 import dataclasses
+import os
 import time
 
+import golden_record  # tests/golden_record.py (tests/ is on sys.path under pytest)
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -108,32 +110,29 @@ def test_seeds_are_independent_and_vmapped():
     assert not np.allclose(jax.tree.leaves(a)[0], jax.tree.leaves(b)[0])
 
 
-PROBE = PPOConfig(num_envs=64, num_steps=24, learning_rate=1e-3, actor_hidden=(32, 32),
-                  critic_hidden=(32, 32))
-UPDATES = 60
 THRESHOLD = 20.0  # out of a maximum of 50 (reward <= 1 per step, 50-step episodes)
 
 
-@pytest.mark.parametrize("variant, overrides", [
-    ("ppo", {}), ("aug", {}), ("eqic", {}), ("aug", {"aug_weight_norm": True})],
-    ids=["ppo", "aug", "eqic", "aug-self-normalised"])
-def test_variant_solves_probe(variant, overrides):
-    cfg = dataclasses.replace(PROBE, **overrides)
-    env = make("probe", num_envs=cfg.num_envs)
-    tr = Trainer(env, cfg, variant)
+@pytest.mark.parametrize("case", list(golden_record.PROBE_CASES))
+def test_variant_solves_probe(case):
+    """Each variant learns the probe task, and its parameters after 10 and 60 updates are
+    the golden ones (tests/golden/probe_train.npz, recorded before the legged-robot
+    layer was built; bit-identical on this machine, 1e-5 leaves room for another CPU)."""
     t0 = time.time()
-    st = tr.init_seeds(0, 1)
-    run = tr.runner(10)
-    returns = []
-    for _ in range(UPDATES // 10):
-        st, m = run(st)
-        returns.append(np.asarray(m["episode/return"]))
-    returns = np.concatenate(returns)
+    returns, states = golden_record.probe_run(case)
     first, last = float(np.nanmean(returns[:3])), float(np.nanmean(returns[-5:]))
-    print(f"{variant}: return first 3 updates {first:.1f}, last 5 {last:.1f}, "
+    print(f"{case}: return first 3 updates {first:.1f}, last 5 {last:.1f}, "
           f"{time.time() - t0:.0f} s")
     assert first < 10.0, first  # the initial (random) policy
     assert last > THRESHOLD, (first, last)
+    want = np.load(os.path.join(os.path.dirname(__file__), "golden", "probe_train.npz"))
+    got = golden_record.probe_record(case, states)
+    keys = [k for k in want.files if k.startswith(f"{case}.")]
+    assert keys and set(keys) <= set(got)
+    for k in keys:
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-6, err_msg=k)
+    print(f"{case}: golden max abs error "
+          f"{max(float(np.abs(got[k] - want[k]).max()) for k in keys):.3g}")
 
 
 def test_random_episode_start_spreads_the_time_limit_counters():

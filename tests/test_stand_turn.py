@@ -19,16 +19,6 @@ from symmrl.envs.robots import cyberdog2 as cd2
 from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, REWARD_SCALES
 
 
-@pytest.fixture(scope="module")
-def pure():
-    return E.make("stand_turn", randomize=False)
-
-
-@pytest.fixture(scope="module")
-def pure_reset(pure):
-    return jax.jit(pure.reset)
-
-
 def _expected_frame_rep():
     """Spec §4: negate 1, 4, 6, 8; ρ_Q on 9–20, 21–32, 33–44; swap (45, 46)."""
     perm, sign = list(range(47)), [1] * 47
@@ -162,12 +152,8 @@ def test_update_shared_curricula(pure):
 
 
 # --------------------------------------------------------------------------- rollouts: pure env
-# One jitted step (~15 s to compile on CPU) shared by every pure-env rollout below.
-
-
-@pytest.fixture(scope="module")
-def pure_step(pure):
-    return jax.jit(pure.step)
+# One jitted step (~15 s to compile on CPU; the session's `pure_step`, tests/conftest.py)
+# shared by every pure-env rollout below.
 
 
 def _roll(step, state, actions):

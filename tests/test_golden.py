@@ -1,0 +1,63 @@
+"""Golden numbers: restructuring must not change them (issue 14, the legged-robot layer).
+
+* float64 stand_turn (slow, ~40 s on 2 cores: x64 is global in JAX, so it runs in its
+  own process and compiles its own step): 2 envs in the full wrapper stack, DR, obs
+  noise and pushes on, auto-resets, command resampling, 50 steps of fixed
+  pseudo-random actions. Every observation, reward, done flag and metric, qpos, qvel,
+  the final info and the mirror image of the final state (stepped once) agree with
+  ``tests/golden/stand_turn_f64.npz`` to 1e-12.
+* float32 pure stand_turn (default suite; the session's compiled ``pure_step``): the
+  same records without DR, plus a `carry_over`, against ``stand_turn_f32_pure.npz``.
+* The probe training runs of ``tests/test_ppo.py`` check their parameters against
+  ``probe_train.npz`` there (no extra compile).
+
+The files were written by ``tests/golden_record.py`` before the layer was built;
+regenerate them only for a change that is meant to change the numbers.
+"""
+
+import os
+import subprocess
+import sys
+
+import golden_record  # tests/golden_record.py (tests/ is on sys.path under pytest)
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+GOLDEN = os.path.join(HERE, "golden")
+
+
+def _compare(got: dict, name: str, rtol: float, atol: float) -> float:
+    """Asserts every stored array is reproduced; returns the largest absolute error."""
+    want = np.load(os.path.join(GOLDEN, name))
+    assert set(want.files) <= set(got), sorted(set(want.files) - set(got))
+    worst = 0.0
+    for k in want.files:
+        a, b = np.asarray(got[k]), want[k]
+        assert a.shape == b.shape and a.dtype == b.dtype, (k, a.shape, b.shape, a.dtype, b.dtype)
+        if np.issubdtype(b.dtype, np.inexact):
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, err_msg=k)
+            worst = max(worst, float(np.max(np.abs(a - b), initial=0.0)))
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=k)
+    print(f"{name}: {len(want.files)} arrays, max abs error {worst:.3g}")
+    return worst
+
+
+@pytest.mark.slow
+def test_stand_turn_float64_trajectory_is_golden(tmp_path):
+    out = tmp_path / "trajectory.npz"
+    run = subprocess.run([sys.executable, os.path.join(HERE, "golden_record.py"),
+                          "trajectory", str(out)], capture_output=True, text=True,
+                         timeout=900, check=False)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = dict(np.load(out))
+    np.testing.assert_array_equal(got["obs"], got["critic_obs"][..., :got["obs"].shape[-1]])
+    assert got["terminated"].any() and got["truncated"].any()  # both kinds of reset happen
+    _compare(got, "stand_turn_f64.npz", rtol=1e-12, atol=1e-12)
+
+
+def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
+    # bit-identical on this machine; 1e-5 leaves room for another CPU's rounding
+    _compare(golden_record.pure(pure, pure_reset, pure_step), "stand_turn_f32_pure.npz",
+             rtol=1e-5, atol=1e-5)
