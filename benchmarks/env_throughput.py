@@ -26,8 +26,8 @@ import numpy as np
 from mujoco import mjx
 
 import symmrl.envs as E
+from symmrl.cli import parse_overrides
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.train import parse_overrides
 
 
 def _compile(fn, *args):
@@ -49,7 +49,7 @@ def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
         step = jax.vmap(mjx.step, in_axes=(None, 0))
 
         def body(d, k):
-            ctrl = cd2.joint_targets(jax.random.uniform(k, (n, 12), minval=-1, maxval=1))
+            ctrl = cd2.CYBERDOG2.joint_targets(jax.random.uniform(k, (n, 12), minval=-1, maxval=1))
 
             def sub(d, _):
                 return step(model, d.replace(ctrl=ctrl)), ()

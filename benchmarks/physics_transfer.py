@@ -26,10 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from symmrl.cli import parse_overrides
 from symmrl.envs import make
-from symmrl.eval import load_policy_dir, make_policy, seed_slice
+from symmrl.ppo.policy_io import SavedPolicy, load
 from symmrl.ppo.rollout import rollout
-from symmrl.train import parse_overrides
 
 
 def rest_speeds(kw: dict, envs: int, steps: int = 100, settle: int = 40) -> np.ndarray:
@@ -49,11 +49,11 @@ def rest_speeds(kw: dict, envs: int, steps: int = 100, settle: int = 40) -> np.n
     return np.asarray(jax.jit(go)(jax.random.PRNGKey(0)))
 
 
-def policy_rollout(meta: dict, tree, kw: dict, envs: int, steps: int) -> dict[str, float]:
+def policy_rollout(policy: SavedPolicy, kw: dict, envs: int, steps: int) -> dict[str, float]:
     """Upright fraction and terminations by cause of the run's policy in physics ``kw``.
     (Not eval's rollout: that splits the key, and the tables in docs/ used this one.)"""
     env = make("stand_turn", num_envs=envs, eval_turn=math.pi / 2, **kw)
-    act = make_policy(meta, env)
+    act, tree = policy.apply_fn(env.symmetry), policy.seed_params(0)
     no_value = lambda p, c: jnp.zeros(c.shape[:-1])
 
     def go(key):
@@ -76,21 +76,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=150)
     p.add_argument("--rest-envs", type=int, default=16)
     args = p.parse_args(argv)
-    meta, tree = load_policy_dir(args.run)
-    if meta["task"] != "stand_turn":
-        raise SystemExit(f"--run must be a stand_turn run, got task {meta['task']!r}")
-    tree = seed_slice(tree, meta, 0)
-    own = dict(meta.get("env") or {})
+    policy = load(args.run)
+    if policy.task != "stand_turn":
+        raise SystemExit(f"--run must be a stand_turn run, got task {policy.task!r}")
+    own = policy.env_overrides
     configs = [("run's own", own)] + [(c, {**own, **parse_overrides(c.split())})
                                        for c in args.compare]
-    print(f"run {args.run} ({meta['variant']}); policy: {args.envs} envs x {args.steps} steps; "
+    print(f"run {args.run} ({policy.meta['variant']}); policy: {args.envs} envs x {args.steps} steps; "
           f"rest: {args.rest_envs} envs\n")
     print("| physics | rest median rad/s | rest worst rad/s | upright frac | terminations "
           "| contact | joint_limit | stand_air | abrupt |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, kw in configs:
         rest = rest_speeds(kw, args.rest_envs)
-        r = policy_rollout(meta, tree, kw, args.envs, args.steps)
+        r = policy_rollout(policy, kw, args.envs, args.steps)
         print(f"| {name} | {np.median(rest):.3f} | {rest.max():.3f} | {r['upright']:.3f} | "
               f"{r['terminations']} | {r.get('contact', 0)} | {r.get('joint_limit', 0)} | "
               f"{r.get('stand_air', 0)} | {r.get('abrupt', 0)} |", flush=True)

@@ -65,7 +65,7 @@ REFERENCE = Setting(iterations=100, ls_iterations=50, cone="elliptic", mjx=False
 
 
 def make_model(s: Setting) -> mujoco.MjModel:
-    m = cd.load_model("flat")
+    m = cd.CYBERDOG2.load_model("flat")
     m.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{s.solver.upper()}")
     m.opt.iterations, m.opt.ls_iterations = s.iterations, s.ls_iterations
     m.opt.cone = getattr(mujoco.mjtCone, f"mjCONE_{s.cone.upper()}")

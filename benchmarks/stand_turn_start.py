@@ -26,7 +26,7 @@ def rollout(env, kind: str, steps: int, key):
     n, qadr = env.num_envs, env.unwrapped.ids.qadr
 
     def act(s, k):
-        hold = cd2.action_for_targets(s.data.qpos[:, qadr])
+        hold = cd2.CYBERDOG2.action_for_targets(s.data.qpos[:, qadr])
         noise = jax.random.normal(k, (n, 12))
         return {"zero": 0.0 * hold, "hold": hold, "hold+noise": hold + 0.3 * noise,
                 "random": noise}[kind]

@@ -23,12 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from symmrl import compile_cache
+from symmrl.cli import parse_overrides
 from symmrl.envs import make
 from symmrl.ppo import parallel
 from symmrl.ppo.config import PPOConfig
 from symmrl.ppo.rollout import rollout
 from symmrl.ppo.train import Trainer
-from symmrl.train import parse_overrides
 
 
 def bench_env(env, steps: int, reps: int = 1) -> float:

@@ -10,8 +10,9 @@ import textwrap
 import jax
 import numpy as np
 
-from symmrl.ppo.checkpoint import Checkpointer, restore_portable
+from symmrl.ppo.checkpoint import Checkpointer
 from symmrl.ppo.config import PPOConfig, TrainConfig
+from symmrl.ppo.policy_io import restore_portable
 from symmrl.train import build, run
 
 TINY = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=2,

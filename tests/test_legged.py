@@ -10,6 +10,8 @@ from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
 from symmrl.envs.robots import cyberdog2 as cd2
 
+ROBOT = cd2.CYBERDOG2
+
 
 def _quat(axis, angle):
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
@@ -38,18 +40,18 @@ def test_quat_and_heading():
 
 def test_delay_lag_grows_by_one_and_stance_is_one():
     q = jnp.asarray(cd2.DEFAULT_ANGLES) + 0.25
-    dl = lg.init_delay(q)
+    dl = lg.init_delay(ROBOT, q)
     np.testing.assert_allclose(dl["buf"], 1.0, atol=1e-6)  # (q − q0)/0.25
     swing = jnp.array([1.0, 1.0, 1.0, 1.0])  # all feet high: target lag 6
     outs = []
     for k in range(8):
-        dl, applied = lg.delay_push(dl, jnp.full(12, 10.0 + k), swing)
+        dl, applied = lg.delay_push(ROBOT, dl, jnp.full(12, 10.0 + k), swing)
         outs.append(float(applied[0]))
         assert int(dl["lag"][0]) == min(1 + k + 1, 6)
     # lag 2 at substep 0: two entries back is still the reset fill (1.0)
     assert outs[0] == 1.0 and outs[1] == 1.0 and outs[5] == 1.0
     assert outs[6] == 10.0 and outs[7] == 11.0  # lag 6 reached: action of 6 substeps ago
-    dl, applied = lg.delay_push(dl, jnp.full(12, 99.0), jnp.zeros(4))  # stance: lag 1 at once
+    dl, applied = lg.delay_push(ROBOT, dl, jnp.full(12, 99.0), jnp.zeros(4))  # stance: lag 1 at once
     assert int(dl["lag"][0]) == 1 and float(applied[0]) == 17.0
 
 
@@ -61,9 +63,9 @@ def test_reward_terms_by_hand():
     assert float(rw.r_torque_limits(jnp.array([7.0, -8.0, 5.0]))) == 3.0
     assert float(rw.r_rear_air(jnp.array([0.0, 0.5]), jnp.array([2.0, 0.0]))) == 2.0
     assert float(rw.r_rear_air(jnp.array([5.0, 0.5]), jnp.array([2.0, 3.0]))) == 1.0
-    lo, hi = rw.soft_limits(0.95)
+    lo, hi = rw.soft_limits(cd2.JOINT_LOWER, cd2.JOINT_UPPER, 0.95)
     q = jnp.asarray((lo + hi) / 2).at[0].set(hi[0] + 0.1)
-    assert abs(float(rw.r_dof_pos_limits(q)) - 0.1) < 1e-6
+    assert abs(float(rw.r_dof_pos_limits(q, lo, hi)) - 0.1) < 1e-6
     assert float(rw.r_lift_up_linear(jnp.array(0.42))) == pytest.approx(1.0)
     assert float(rw.r_upright(jnp.array(1.0))) == 1.0
     # upright cosine: body x-axis straight up vs yaw-rotated [0.2, 0, 1]
@@ -99,8 +101,7 @@ def test_reward_curriculum_update():
 
 @pytest.mark.parametrize("randomize", [True, False])
 def test_dr_sampling_ranges(randomize):
-    cfg = lg.DRConfig()
-    dr = lg.sample_dr(jax.random.PRNGKey(3), cfg, randomize)
+    dr = lg.sample_dr(jax.random.PRNGKey(3), ROBOT.dr, 12, randomize)
     assert 1.0 <= float(dr["friction"]) <= 3.0 and float(dr["com"][1]) == 0.0
     assert dr["damping"].shape == (12,) and bool(jnp.all(dr["frictionloss"] >= 0.03))
     if not randomize:
@@ -110,10 +111,10 @@ def test_dr_sampling_ranges(randomize):
 def test_apply_dr_writes_the_randomized_fields():
     """apply_dr (masks and index maps) against the plain scatter formulation."""
     from mujoco import mjx
-    mj = cd2.load_model("flat")
-    ids = lg.robot_ids(mj)
+    mj = ROBOT.load_model("flat")
+    ids = lg.robot_ids(mj, ROBOT)
     m = mjx.put_model(mj)
-    dr = lg.sample_dr(jax.random.PRNGKey(5), lg.DRConfig(), True)
+    dr = lg.sample_dr(jax.random.PRNGKey(5), ROBOT.dr, 12, True)
     out = lg.apply_dr(m, ids, dr, 0.2)
     mass = np.array(mj.body_mass)
     mass[ids.trunk] += float(dr["base_mass"])
@@ -134,7 +135,7 @@ def test_apply_dr_writes_the_randomized_fields():
     np.testing.assert_allclose(out.dof_damping, damp, rtol=1e-6)
     np.testing.assert_allclose(out.dof_frictionloss, fl, rtol=1e-6)
     assert float(dr["com"][1]) == 0.0
-    motor = lg.motor_from_uniform(jnp.linspace(0, 1, 24), lg.DRConfig(), True)
+    motor = lg.motor_from_uniform(jnp.linspace(0, 1, 24), ROBOT.dr, True)
     np.testing.assert_allclose(np.asarray(motor["kp_f"])[[0, -1]], [0.8, 0.8 + 0.4 * 11 / 23], rtol=1e-6)
     np.testing.assert_allclose(lg.push(jnp.array([1.0, 0.0]), jnp.zeros(18), 0.2)[:3],
                                [0.2, -0.2, 0.0])
@@ -146,7 +147,7 @@ def test_floor_distance_matches_mujoco_plane_collision():
     floor. Every geom is seen penetrating in some pose."""
     import mujoco
 
-    mj = cd2.load_model("flat")
+    mj = ROBOT.load_model("flat")
     robot = np.flatnonzero((mj.geom_conaffinity > 0) & (mj.geom_bodyid > 0))
     assert len(robot) == 15  # trunk box, head capsule, head_top sphere; per leg thigh, knee, foot
     d = mujoco.MjData(mj)

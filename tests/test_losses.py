@@ -1,15 +1,16 @@
 """PPO loss on a fixed batch against a hand computation (symmrl.ppo.losses)."""
 
+import dataclasses
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from symmrl.ppo.config import PPOConfig
 from symmrl.ppo.losses import (
     Batch,
     GroupArrays,
-    LossCoefs,
     adapt_learning_rate,
     augmented_loss,
     behavior_weight,
@@ -19,6 +20,14 @@ from symmrl.ppo.losses import (
 from symmrl.symmetry import MDPSymmetry, SignedPerm
 
 LOG2PI = math.log(2 * math.pi)
+
+
+def coefs_of(clip_eps=0.2, value_coef=1.0, entropy_coef=0.01, clip_value_loss=True,
+             dual_clip=3.0, aug_weight_norm=False) -> PPOConfig:
+    """The loss's coefficients are PPOConfig fields."""
+    return PPOConfig(clip_eps=clip_eps, value_coef=value_coef, entropy_coef=entropy_coef,
+                     clip_value_loss=clip_value_loss, dual_clip=dual_clip,
+                     aug_weight_norm=aug_weight_norm)
 
 
 def policy(p, obs):
@@ -44,7 +53,7 @@ def _batch(old_mean=None):
 
 
 def test_loss_hand_computed():
-    loss, aux = ppo_loss(PARAMS, _batch(), policy, value, LossCoefs(0.2, 1.0, 0.01, True))
+    loss, aux = ppo_loss(PARAMS, _batch(), policy, value, coefs_of(0.2, 1.0, 0.01, True))
     # surrogate: max(-1*1.5, -1*1.2) = -1.2 and max(2*0.9, 2*0.9) = 1.8 -> mean 0.3
     # values V = 1, 2; clipped 0.5 + 0.2 = 0.7 and 2.1 - 0.1 = 2.0;
     # losses max(1, 1.69) = 1.69 and max(1, 1) = 1 -> mean 1.345
@@ -59,7 +68,7 @@ def test_loss_hand_computed():
 
 def test_unclipped_value_loss_and_kl():
     b = _batch(old_mean=jnp.array([[0.0], [1.0]]))
-    _, aux = ppo_loss(PARAMS, b, policy, value, LossCoefs(0.2, 1.0, 0.01, False))
+    _, aux = ppo_loss(PARAMS, b, policy, value, coefs_of(0.2, 1.0, 0.01, False))
     np.testing.assert_allclose(aux["loss/value"], 1.0, rtol=1e-6)  # (1-2)^2, (2-1)^2
     np.testing.assert_allclose(aux["loss/approx_kl"], 0.0625, rtol=1e-6)  # 0.5*0.5^2 / 2
 
@@ -67,14 +76,14 @@ def test_unclipped_value_loss_and_kl():
 def test_gradient_of_surrogate_only_flows_through_unclipped():
     # d surrogate / d w: sample 1 is clipped (zero grad); sample 2: -A * r * dlogp/dw / 2
     # with dlogp/dw = (a - mean) * obs = (0 - 1) * 2 = -2 -> -(-2) * 0.9 * (-2) / 2 = -1.8
-    coefs = LossCoefs(0.2, 0.0, 0.0, True)
+    coefs = coefs_of(0.2, 0.0, 0.0, True)
     g = jax.grad(lambda p: ppo_loss(p, _batch(), policy, value, coefs)[0])(PARAMS)
     np.testing.assert_allclose(g["w"][0, 0], -1.8, rtol=1e-6)
 
 
 def test_augmented_with_identity_only_is_plain():
     b = _batch()
-    coefs = LossCoefs()
+    coefs = coefs_of()
     one = jax.tree.map(lambda x: x[None], b)
     np.testing.assert_allclose(augmented_loss(PARAMS, one, policy, value, coefs)[0],
                                ppo_loss(PARAMS, b, policy, value, coefs)[0], rtol=1e-7)
@@ -110,8 +119,8 @@ def test_dual_clip_caps_negative_advantages():
     # A = -2, r = 5: plain clipped surrogate max(2*5, 2*1.2) = 10; dual clip 3 caps it at 6,
     # and the capped sample pushes nothing (zero gradient). A > 0 is never capped.
     b = _one(-2.0, math.log(5.0))
-    plain = LossCoefs(0.2, 0.0, 0.0, True, None)
-    dual = LossCoefs(0.2, 0.0, 0.0, True, 3.0)
+    plain = coefs_of(0.2, 0.0, 0.0, True, None)
+    dual = coefs_of(0.2, 0.0, 0.0, True, 3.0)
     np.testing.assert_allclose(ppo_loss(PARAMS, b, policy, value, plain)[1]["loss/surrogate"],
                                10.0, rtol=1e-6)
     np.testing.assert_allclose(ppo_loss(PARAMS, b, policy, value, dual)[1]["loss/surrogate"],
@@ -134,7 +143,7 @@ def test_huge_ratios_give_finite_loss_and_gradient():
     for adv in (1.0, -1.0):
         for log_ratio in (200.0, -200.0):
             for dual in (None, 3.0):
-                coefs = LossCoefs(0.2, 1.0, 0.01, True, dual)
+                coefs = coefs_of(0.2, 1.0, 0.01, True, dual)
                 b = _one(adv, log_ratio)
                 loss, g = jax.value_and_grad(
                     lambda p: ppo_loss(p, b, policy, value, coefs)[0])(PARAMS)
@@ -145,7 +154,7 @@ def test_huge_ratios_give_finite_loss_and_gradient():
 def test_weighted_surrogate_hand_computed():
     # per-sample terms -1.2 and 1.8 (test_loss_hand_computed), weights 0.5 and 0.25
     b = _batch()._replace(weight=jnp.array([0.5, 0.25]))
-    _, aux = ppo_loss(PARAMS, b, policy, value, LossCoefs(0.2, 1.0, 0.01, True))
+    _, aux = ppo_loss(PARAMS, b, policy, value, coefs_of(0.2, 1.0, 0.01, True))
     np.testing.assert_allclose(aux["loss/surrogate"], (-0.6 + 0.45) / 2, rtol=1e-6)
     np.testing.assert_allclose(aux["loss/weight_mean"], 0.375, rtol=1e-6)
     np.testing.assert_allclose(aux["loss/value"], 1.345, rtol=1e-6)  # value loss unweighted
@@ -167,8 +176,8 @@ def test_self_normalised_surrogate_ignores_zero_weight_copies():
     other = b._replace(obs=-b.obs, critic_obs=-b.critic_obs, returns=b.returns + 1.0)
     both = jax.tree.map(lambda x, y: jnp.stack([x, y]), b._replace(weight=jnp.ones(2)),
                         other._replace(weight=jnp.zeros(2)))
-    norm = LossCoefs(0.2, 1.0, 0.01, True, None, True)
-    plain = LossCoefs(0.2, 1.0, 0.01, True, None, False)
+    norm = coefs_of(0.2, 1.0, 0.01, True, None, True)
+    plain = coefs_of(0.2, 1.0, 0.01, True, None, False)
     loss_n, aux_n = augmented_loss(PARAMS, both, policy, value, norm)
     loss_p, aux_p = augmented_loss(PARAMS, both, policy, value, plain)
     surr_1 = ppo_loss(PARAMS, b, policy, value, plain)[1]["loss/surrogate"]
@@ -177,7 +186,7 @@ def test_self_normalised_surrogate_ignores_zero_weight_copies():
     np.testing.assert_allclose(aux_n["loss/value"], aux_p["loss/value"], rtol=1e-7)
     np.testing.assert_allclose(loss_n - loss_p, surr_1 / 2, atol=2e-6)  # a difference of ~2
     g = jax.grad(lambda p: augmented_loss(p, both, policy, value,
-                                          norm._replace(value_coef=0.0, entropy_coef=0.0))[0])
+                                          dataclasses.replace(norm, value_coef=0.0, entropy_coef=0.0))[0])
     g1 = jax.grad(lambda p: ppo_loss(p, b, policy, value,
-                                     plain._replace(value_coef=0.0, entropy_coef=0.0))[0])
+                                     dataclasses.replace(plain, value_coef=0.0, entropy_coef=0.0))[0])
     np.testing.assert_allclose(g(PARAMS)["w"], g1(PARAMS)["w"], rtol=1e-6)

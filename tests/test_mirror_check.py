@@ -14,7 +14,7 @@ def _issues(report, quantity):
 
 
 def test_cyberdog2_is_symmetric_with_declared_rep():
-    report = check_mirror(cd.load_model("flat"))
+    report = check_mirror(cd.CYBERDOG2.load_model("flat"))
     assert report.ok, str(report)
     assert report.joint_names == cd.JOINT_NAMES
     assert report.joint_rep == quadruped_joints() == cd.JOINT_REP
@@ -24,7 +24,7 @@ def test_cyberdog2_is_symmetric_with_declared_rep():
 
 
 def test_urdf_trunk_com_offset_is_reported():
-    model = cd.load_model("flat")
+    model = cd.CYBERDOG2.load_model("flat")
     model.body_ipos[model.body("trunk").id, 1] = -0.000242  # the URDF's value
     report = check_mirror(model)
     (issue,) = report.issues
@@ -34,7 +34,7 @@ def test_urdf_trunk_com_offset_is_reported():
 
 
 def test_hip_mass_shift_is_reported():
-    model = cd.load_model("flat")
+    model = cd.CYBERDOG2.load_model("flat")
     model.body_mass[model.body("FR_hip").id] += 0.01
     report = check_mirror(model)
     assert not report.ok

@@ -5,15 +5,15 @@ import dataclasses
 import pytest
 
 from symmrl import envs
-from symmrl.envs import registry, toy
-from symmrl.envs.config import ConfigError, replace_checked
+from symmrl.config import ConfigError, merge_overrides, replace_checked
+from symmrl.envs import probe, registry
 
 
-def test_names_and_make_toy():
-    assert {"door", "dribble", "slope", "stand_turn", "toy"} <= set(envs.names())
-    env = envs.make("toy", episode_length=7)
-    assert isinstance(env, toy.PointMass) and env.episode_length == 7
-    venv = envs.make("toy", num_envs=2, randomize=False)
+def test_names_and_make_probe():
+    assert {"door", "dribble", "probe", "slope", "stand_turn"} <= set(envs.names())
+    env = envs.make("probe", episode_length=7)
+    assert isinstance(env, probe.Probe) and env.episode_length == 7
+    venv = envs.make("probe", num_envs=2, randomize=False)
     assert isinstance(venv, envs.VecEnv) and venv.num_envs == 2
     assert venv.unwrapped.randomize is False
 
@@ -30,23 +30,23 @@ def test_unimplemented_task():
 
 def test_unknown_override_lists_keys():
     with pytest.raises(ConfigError, match=r"'epsiode_length'.*valid keys: episode_length, dt"):
-        envs.make("toy", epsiode_length=3)
+        envs.make("probe", epsiode_length=3)
 
 
 def test_wrong_type():
-    with pytest.raises(ConfigError, match=r"ToyConfig.episode_length must be int; got 'ten'"):
-        envs.make("toy", episode_length="ten")
+    with pytest.raises(ConfigError, match=r"ProbeConfig.episode_length must be int; got 'ten'"):
+        envs.make("probe", episode_length="ten")
     with pytest.raises(ConfigError, match="must be float"):
-        envs.make("toy", dt=True)
+        envs.make("probe", dt=True)
 
 
 def test_replace_checked_coercions():
-    cfg = replace_checked(toy.ToyConfig(), {"dt": 1, "mass_range": [1, 2]})
+    cfg = replace_checked(probe.ProbeConfig(), {"dt": 1, "mass_range": [1, 2]})
     assert cfg.dt == 1.0 and isinstance(cfg.dt, float) and cfg.mass_range == (1.0, 2.0)
 
     @dataclasses.dataclass(frozen=True)
     class Outer:
-        inner: toy.ToyConfig = dataclasses.field(default_factory=toy.ToyConfig)
+        inner: probe.ProbeConfig = dataclasses.field(default_factory=probe.ProbeConfig)
         mode: str | None = None
 
     out = replace_checked(Outer(), {"inner": {"dt": 0.5}, "mode": "a"})
@@ -58,10 +58,19 @@ def test_replace_checked_coercions():
 def test_temporary_registry_restores():
     before = envs.names()
     with envs.temporary_registry():
-        envs.register("tmp_task", toy.make_env, toy.ToyConfig)
+        envs.register("tmp_task", probe.make_env, probe.ProbeConfig)
         assert envs.make("tmp_task").episode_length == 50
+        assert envs.protocol("tmp_task") is envs.protocol("probe")  # the mean return
         with pytest.raises(ValueError, match="already registered"):
-            envs.register("toy", toy.make_env, toy.ToyConfig)
+            envs.register("probe", probe.make_env, probe.ProbeConfig)
     assert envs.names() == before
     with pytest.raises(KeyError):
-        registry._spec("tmp_task")
+        registry.spec("tmp_task")
+
+
+def test_merge_overrides_is_deep():
+    a = {"physics": "fast", "reward_scales": {"upright": 2.0, "collision": -1.0}}
+    b = {"reward_scales": {"upright": 3.0}, "push": False}
+    assert merge_overrides(a, b) == {"physics": "fast", "push": False,
+                                     "reward_scales": {"upright": 3.0, "collision": -1.0}}
+    assert a["reward_scales"]["upright"] == 2.0  # inputs untouched

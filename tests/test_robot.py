@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
+from symmrl.envs import legged as lg
 from symmrl.envs.robots import asset_path
 from symmrl.envs.robots import cyberdog2 as cd
+
+ROBOT = cd.CYBERDOG2
 
 
 @pytest.fixture(scope="module")
 def model():
-    return cd.load_model("flat")
+    return ROBOT.load_model("flat")
 
 
 def _generator():
@@ -32,8 +35,8 @@ def test_committed_xml_is_generated():
 
 def test_names_and_order(model):
     assert (model.nq, model.nv, model.nu) == (19, 18, 12)
-    np.testing.assert_array_equal(cd.joint_qpos_adr(model), np.arange(7, 19))
-    np.testing.assert_array_equal(cd.joint_dof_adr(model), np.arange(6, 18))
+    np.testing.assert_array_equal(ROBOT.joint_qpos_adr(model), np.arange(7, 19))
+    np.testing.assert_array_equal(ROBOT.joint_dof_adr(model), np.arange(6, 18))
     for i, name in enumerate(cd.ACTUATOR_NAMES):
         assert model.actuator(name).id == i
         assert model.actuator_trnid[i, 0] == model.joint(cd.JOINT_NAMES[i]).id
@@ -130,18 +133,18 @@ def test_contact_candidates(model):
 
 
 def test_actuator_force_is_the_reference_law():
-    model = cd.load_model("flat")
+    model = ROBOT.load_model("flat")
     # the floor is irrelevant to actuation; without constraints the step jits ~5x faster
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
-    mx = cd.set_pd_gains(mjx.put_model(model), kp_factor=jnp.linspace(0.8, 1.2, 12),
+    mx = ROBOT.set_pd_gains(mjx.put_model(model), kp_factor=jnp.linspace(0.8, 1.2, 12),
                          kd_factor=jnp.linspace(1.2, 0.8, 12))
     q = cd.DEFAULT_ANGLES + np.linspace(-0.5, 0.5, 12)  # big errors: some torques clip
     qd = np.linspace(-3, 3, 12)
     data = mjx.make_data(model).replace(
         qpos=jnp.asarray(np.r_[0, 0, 0.3, 1, 0, 0, 0, q]), qvel=jnp.asarray(np.r_[np.zeros(6), qd]))
-    target = cd.joint_targets(jnp.linspace(1.0, -1.0, 12))
+    target = ROBOT.joint_targets(jnp.linspace(1.0, -1.0, 12))
     data = jax.jit(mjx.step)(mx, data.replace(ctrl=target))
-    law = cd.pd_torque(target, q, qd, jnp.linspace(0.8, 1.2, 12), jnp.linspace(1.2, 0.8, 12))
+    law = ROBOT.pd_torque(target, q, qd, jnp.linspace(0.8, 1.2, 12), jnp.linspace(1.2, 0.8, 12))
     assert np.any(np.abs(law) == cd.TORQUE_LIMIT) and np.any(np.abs(law) < cd.TORQUE_LIMIT)
     np.testing.assert_allclose(data.actuator_force, law, atol=1e-4)
     np.testing.assert_allclose(data.qfrc_actuator[6:], law, atol=1e-4)
@@ -149,16 +152,35 @@ def test_actuator_force_is_the_reference_law():
 
 def test_scene_errors():
     with pytest.raises(ValueError, match="choose one of: flat"):
-        cd.scene_path("rough")
+        ROBOT.scene_path("rough")
     with pytest.raises(FileNotFoundError):
         asset_path("cyberdog2", "nope.xml")
 
 
 def test_physx_friction():
-    assert cd.physx_friction(2.0) == pytest.approx(1.1)
+    assert lg.physx_friction(2.0, cd.FLOOR_FRICTION) == pytest.approx(1.1)
 
 
 def test_action_for_targets_inverts_joint_targets():
     q = jnp.asarray(cd.SIT_ANGLES)
-    np.testing.assert_allclose(cd.joint_targets(cd.action_for_targets(q)), q, atol=1e-6)
-    np.testing.assert_allclose(cd.action_for_targets(jnp.asarray(cd.DEFAULT_ANGLES)), 0.0)
+    np.testing.assert_allclose(ROBOT.joint_targets(ROBOT.action_for_targets(q)), q, atol=1e-6)
+    np.testing.assert_allclose(ROBOT.action_for_targets(jnp.asarray(cd.DEFAULT_ANGLES)), 0.0)
+
+
+def test_the_robot_is_a_value_checked_against_its_model():
+    """`load_model` runs check_mirror once per scene and compares the declared joint,
+    leg and root representations with the model's; a wrong declaration is named."""
+    import dataclasses
+
+    from symmrl.symmetry import SignedPerm
+
+    assert ROBOT.num_joints == 12 and ROBOT.ctrl_dt == cd.CTRL_DT
+    assert ROBOT.joint_perm_rep == SignedPerm(cd.JOINT_REP.perm)
+    unsigned = dataclasses.replace(ROBOT, joint_rep=SignedPerm(cd.JOINT_REP.perm))
+    with pytest.raises(ValueError, match="check_mirror derives the joint rep"):
+        unsigned.load_model("flat")
+    bad_root = dataclasses.replace(ROBOT, root_qvel_rep=SignedPerm(range(6)))
+    with pytest.raises(ValueError, match="free-joint reps"):
+        bad_root.load_model("flat")
+    with pytest.raises(ValueError, match="does not swap the joints of the legs"):
+        dataclasses.replace(ROBOT, leg_rep=SignedPerm([0, 1, 3, 2]))

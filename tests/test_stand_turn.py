@@ -16,7 +16,9 @@ import symmrl.envs as E
 from symmrl.envs import legged as lg
 from symmrl.envs.base import State
 from symmrl.envs.robots import cyberdog2 as cd2
-from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, REWARD_SCALES
+from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, StandTurnRewards
+
+REWARD_SCALES = StandTurnRewards()
 
 
 def _expected_frame_rep():
@@ -135,7 +137,7 @@ def _fake_batch(pure, step, done, ret, track):
 def test_update_shared_curricula(pure):
     env = E.make("stand_turn")
     done = jnp.array([1.0, 0.0, 1.0, 0.0])
-    good = 0.9 * REWARD_SCALES["tracking_lin_vel"] * 0.02 * 1000
+    good = 0.9 * REWARD_SCALES.tracking_lin_vel * 0.02 * 1000
     s = env.update_shared(_fake_batch(env, 1000, done, jnp.array([1.0, -5, 1, -5]),
                                       jnp.array([good, 0, good, 0])))
     sh = s.info["shared"]
@@ -336,7 +338,7 @@ def test_step_torque_is_delayed_pd_law(pure, pure_reset, pure_step):
     model = pure._nominal_model.replace(actuator_gainprm=jnp.asarray(gain),
                                         actuator_biasprm=jnp.asarray(bias))
     mj = copy.deepcopy(pure.mj_model)
-    mj.geom_friction[pure.ids.floor, 0] = cd2.physx_friction(2.0)
+    mj.geom_friction[pure.ids.floor, 0] = lg.physx_friction(2.0, cd2.FLOOR_FRICTION)
     mj.actuator_gainprm[:], mj.actuator_biasprm[:] = gain, bias
     dc = mujoco.MjData(mj)
     mstep = jax.jit(mjx.step)
@@ -370,7 +372,7 @@ def test_step_torque_is_delayed_pd_law(pure, pure_reset, pure_step):
     np.testing.assert_allclose(np.asarray(s1.data.ctrl), target, atol=1e-6)
     np.testing.assert_allclose(np.asarray(s1.data.actuator_force), taus[-1], atol=2e-4)
     np.testing.assert_allclose(s1.metrics["reward/torque_limits"] / (
-        REWARD_SCALES["torque_limits"] * 0.02 * s.info["shared"]["cl"]), np.sum(np.maximum(np.abs(taus[-1]) - 6, 0)),
+        REWARD_SCALES.torque_limits * 0.02 * s.info["shared"]["cl"]), np.sum(np.maximum(np.abs(taus[-1]) - 6, 0)),
         rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(np.asarray(s1.data.qpos), np.asarray(d.qpos), atol=1e-5)
     np.testing.assert_allclose(np.asarray(s1.data.qvel), np.asarray(d.qvel), atol=1e-3)
@@ -515,7 +517,7 @@ def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_reset, pur
     s = pure_reset(jax.random.PRNGKey(1))
     qadr = pure.ids.qadr
     for t in range(1, 5):
-        hold = cd2.action_for_targets(s.data.qpos[qadr])
+        hold = cd2.CYBERDOG2.action_for_targets(s.data.qpos[qadr])
         s = pure_step(s, hold)
         causes = {k: float(v) for k, v in s.metrics.items() if k.startswith("term/")}
         assert set(causes) == {"term/contact", "term/joint_limit", "term/stand_air",

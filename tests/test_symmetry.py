@@ -201,22 +201,18 @@ def test_obs_spec_slices_and_rep():
         np.testing.assert_array_equal(spec.rep(x)[sl], spec.term(name).rep(x[sl]))
 
 
-def test_obs_spec_stacking_frames_and_concat():
+def test_obs_spec_stacking_frames():
     st = _spec().stack(3)
     assert st.size == 60 and st.frames == 3
     assert st.slice("q", frame=0) == slice(6, 18) and st.slice("q") == slice(46, 58)
     assert st.slice("q", frame=-3) == st.slice("q", frame=0)
     assert st.rep.generators[0] == _spec().rep.generators[0].tile(3)
-    extra = S.ObsSpec((S.Term("friction", S.quadruped_legs()),))
-    both = st.concat(extra)
-    assert both.size == 64 and both.slice("friction") == slice(60, 64)
-    assert both.rep.size == 64
     with pytest.raises(IndexError, match="frame 3 out of range for 3 frames"):
         st.slice("q", frame=3)
     with pytest.raises(ValueError, match="stack\\(\\) applies to a single-frame spec"):
         st.stack(2)
     with pytest.raises(KeyError, match="unknown observation term 'foo'"):
-        both.slice("foo")
+        st.slice("foo")
 
 
 def test_obs_spec_build_and_errors():

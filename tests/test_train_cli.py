@@ -10,6 +10,8 @@ import yaml
 
 from symmrl import eval as ev
 from symmrl import train, view
+from symmrl.envs import stand_turn_eval
+from symmrl.envs.protocol import rsi
 
 TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
         "--actor-hidden", "8", "--critic-hidden", "8", "--no-progress", "--updates-per-call", "2"]
@@ -27,6 +29,42 @@ def test_help_lists_tasks_variants_and_options(capsys):
                  "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm",
                  "--env"):
         assert word in out, word
+    # the task's --env keys, with their docs (the default task: stand_turn)
+    flat = _flat(out)
+    for words in ("task settings of stand_turn", "physics (str, default reference)",
+                  "reward_scales.upright (float, default 1.0)", "dr.friction",
+                  "push_interval (int, default 250): steps between pushes"):
+        assert words in flat, words
+    assert train.main(["--task", "probe", "--help"]) == 0
+    assert "reward_width (float, default 0.5): reward length scale" in _flat(
+        capsys.readouterr().out)
+
+
+def test_reward_scales_are_config_overrides(tmp_path):
+    from symmrl.envs import make_config
+
+    p = tmp_path / "preset.yaml"
+    p.write_text(yaml.safe_dump({"task": "stand_turn",
+                                 "env": {"reward_scales": {"collision": -1.0}}}))
+    cfg, _ = train.parse_args(["--config", str(p), "--env", "reward_scales.upright=2",
+                               "physics=fast"])
+    assert cfg.env_overrides == {"physics": "fast",
+                                 "reward_scales": {"collision": -1.0, "upright": 2}}
+    st = make_config("stand_turn", **cfg.env_overrides)
+    assert st.reward_scales.upright == 2.0 and st.reward_scales.collision == -1.0
+    assert st.reward_scales.feet_slip == -0.4 and st.physics == "fast"
+    with pytest.raises(ValueError, match="unknown config key.*'uprite'.*valid keys: feet_slip"):
+        make_config("stand_turn", **train.cli.parse_overrides(["reward_scales.uprite=1"]))
+
+
+def test_eval_help_lists_the_task_protocol_settings(tmp_path, capsys):
+    (tmp_path / "policy").mkdir()
+    (tmp_path / "policy" / "policy.yaml").write_text(yaml.safe_dump({"task": "stand_turn"}))
+    assert ev.main(["--run", str(tmp_path), "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--settle-s" in out and "--mirrored-start" in out and "--num-envs" in out
+    assert ev.main(["--help"]) == 0
+    assert "--settle-s" not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -124,7 +162,7 @@ def test_episode_metrics_hand_worked():
     step = np.array([[1], [2], [3], [1], [2], [3]])
     done = np.array([[0], [0], [1], [0], [0], [1]], float)
     term = np.array([[0], [0], [0], [0], [0], [1]], float)
-    m = ev.episode_metrics({"eval/heading_error": he, "eval/pos_power": power,
+    m = stand_turn_eval.episode_metrics({"eval/heading_error": he, "eval/pos_power": power,
                             "eval/speed_xy": speed, "eval/upright": upright},
                            step, done, term, dt=1.0, settle_s=2.0)
     assert m["episodes"] == 2
@@ -132,7 +170,7 @@ def test_episode_metrics_hand_worked():
     np.testing.assert_allclose(m["cot"], (4.0 / 2.0 + 6.0 / 3.0) / 2)
     np.testing.assert_allclose(m["upright_frac"], (1.0 + 2.0 / 3.0) / 2)
     np.testing.assert_allclose(m["terminated_frac"], 0.5)
-    np.testing.assert_allclose(ev.rsi(0.3, 0.2), 0.4)
+    np.testing.assert_allclose(rsi(0.3, 0.2), 0.4)
 
 
 @pytest.mark.slow

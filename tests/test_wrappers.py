@@ -1,19 +1,22 @@
-"""Tests of the env wrappers on the pure-JAX point mass (and one tiny MJX model)."""
+"""Tests of the env wrappers on the pure-JAX probe point mass (and one tiny MJX model)."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from symmrl.envs import toy, wrappers
+from symmrl.envs import probe, wrappers
 from symmrl.envs.wrappers import AutoReset, EpisodeLimit, NanGuard, ObsHistory
 from symmrl.symmetry import SignedPerm
 
 B = 4
 
 
+F = 6  # probe frame: position, velocity, goal
+
+
 def _venv(**kw):
-    return wrappers.wrap(toy.PointMass(toy.ToyConfig(**kw)), B)
+    return wrappers.wrap(probe.Probe(probe.ProbeConfig(**kw)), B)
 
 
 def _leaves(tree):
@@ -41,13 +44,13 @@ def _rollout(venv, key, actions):
 def test_shapes_and_jit():
     venv = _venv(history_length=3)
     s = jax.jit(venv.reset)(jax.random.key(0))
-    assert venv.obs_size == 12 and venv.critic_obs_size == 13 and venv.action_size == 2
+    assert venv.obs_size == 18 and venv.critic_obs_size == 20 and venv.action_size == 2
     assert s.obs.shape == (B, venv.obs_size) and s.critic_obs.shape == (B, venv.critic_obs_size)
     s2 = jax.jit(venv.step)(s, jnp.zeros((B, 2)))
     assert jax.tree.structure(s) == jax.tree.structure(s2)
     for a, b in zip(jax.tree.leaves(s), jax.tree.leaves(s2)):
         assert a.shape == b.shape and a.dtype == b.dtype and a.shape[0] == B
-    assert venv.symmetry.obs.size == 12 and venv.symmetry.critic_obs.size == 13
+    assert venv.symmetry.obs.size == 18 and venv.symmetry.critic_obs.size == 20
 
 
 def test_truncation_and_autoreset_keep_final_obs():
@@ -95,11 +98,11 @@ def test_same_key_same_trajectory():
 
 
 def test_history_order_zeroing_and_symmetry():
-    base = toy.PointMass(toy.ToyConfig(episode_length=3))
+    base = probe.Probe(probe.ProbeConfig(episode_length=3))
     env = AutoReset(EpisodeLimit(ObsHistory(base, 3)))
     step = jax.jit(env.step)
     s0 = jax.jit(env.reset)(jax.random.key(6))
-    f = 4
+    f = F
     np.testing.assert_array_equal(s0.obs[: 2 * f], 0.0)
     np.testing.assert_array_equal(s0.obs[2 * f :], s0.critic_obs[2 * f : 3 * f])
     frames = [s0.obs[2 * f :]]
@@ -108,16 +111,17 @@ def test_history_order_zeroing_and_symmetry():
         s = step(s, jnp.array([1.0, 0.5]))
         frames.append(s.obs[2 * f :])
     np.testing.assert_allclose(s.obs, jnp.concatenate(frames))  # oldest → newest
-    np.testing.assert_allclose(s.critic_obs[-1], s.info["dr"]["mass"])
+    np.testing.assert_allclose(s.critic_obs[-2], s.info["dr"]["mass"])
     s = step(s, jnp.array([1.0, 0.5]))  # truncated: history zeroed again
     assert s.truncated == 1
     np.testing.assert_array_equal(s.obs[: 2 * f], 0.0)
     # derived symmetry: frame rep tiled, extras appended
     sym = env.symmetry
-    x = jnp.arange(13.0)
-    expect = jnp.concatenate([base.symmetry.obs(x[i * f : (i + 1) * f]) for i in range(3)] + [x[12:]])
+    x = jnp.arange(3.0 * f + 2)
+    expect = jnp.concatenate([base.symmetry.obs(x[i * f : (i + 1) * f]) for i in range(3)]
+                             + [x[3 * f:]])
     np.testing.assert_array_equal(sym.critic_obs(x), expect)
-    np.testing.assert_array_equal(sym.obs(x[:12]), expect[:12])
+    np.testing.assert_array_equal(sym.obs(x[:3 * f]), expect[:3 * f])
 
 
 def test_nan_guard_isolates_the_blown_up_env():
@@ -140,7 +144,7 @@ def test_nan_guard_isolates_the_blown_up_env():
 
 
 def test_nan_guard_alone_checks_obs():
-    env = NanGuard(toy.PointMass())
+    env = NanGuard(probe.Probe())
     s = env.reset(jax.random.key(8))
     s = s.replace(data={**s.data, "p": jnp.array([jnp.nan, 0.0])})
     out = env.step(s, jnp.zeros(2))
@@ -148,7 +152,7 @@ def test_nan_guard_alone_checks_obs():
     assert np.isfinite(out.obs).all() and np.isfinite(out.reward)
 
 
-class _Curriculum(toy.PointMass):
+class _Curriculum(probe.Probe):
     """Shared level = running batch mean of |p|, replicated over the batch."""
 
     def reset(self, key):
@@ -161,7 +165,7 @@ class _Curriculum(toy.PointMass):
 
 
 def test_update_shared_and_carry_over():
-    venv = wrappers.wrap(_Curriculum(toy.ToyConfig(episode_length=2)), B)
+    venv = wrappers.wrap(_Curriculum(probe.ProbeConfig(episode_length=2)), B)
     s, _ = _rollout(venv, jax.random.key(9), jnp.zeros((2, B, 2)))  # ends in truncation
     assert s.truncated.all()  # so the shared entry had to survive the reset
     level = np.asarray(s.info["shared"]["level"])
@@ -213,17 +217,17 @@ def test_mirror_state_through_the_stack():
 
 
 def test_history_needs_consistent_specs():
-    class NoSpec(toy.PointMass):
+    class NoSpec(probe.Probe):
         obs_spec = None
 
     with pytest.raises(ValueError, match="must declare obs_spec"):
         ObsHistory(NoSpec(), 2)
 
-    class WrongRep(toy.PointMass):
+    class WrongRep(probe.Probe):
         @property
         def symmetry(self):
             sym = super().symmetry  # an identity obs rep, disagreeing with obs_spec
-            return type(sym)(SignedPerm.identity(4), SignedPerm.identity(5), sym.action)
+            return type(sym)(SignedPerm.identity(6), SignedPerm.identity(8), sym.action)
 
     with pytest.raises(ValueError, match="differs from symmetry.obs"):
         ObsHistory(WrongRep(), 2)

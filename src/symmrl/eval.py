@@ -1,43 +1,33 @@
-"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy with the paper's metrics.
+"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy by its task's protocol.
 
-stand_turn (spec §6, paper Table): the policy acts deterministically (the mean) in
-``make("stand_turn", num_envs=N, eval_turn=±π/2)`` (vx = vy = 0, heading = initial ± π/2,
-no pushes, no curricula); left is +π/2 (counter-clockwise), right −π/2. The right side's
-episodes start at gait phase 0.5 (``--mirrored-start``, on by default), the mirror image
-of the left side's 0: the gait clock's mirror is a half-period shift, so with both sides
-at 0 (the reference) they are not mirror images, and an exactly equivariant policy shows
-a left/right difference. Per complete episode, from the task's per-step ``state.metrics``:
-
-* heading error (rad) = mean over the episode's steps with t ≥ ``settle_s`` of
-  ``eval/heading_error`` = |wrap(h_cmd − h)| (``--settle-s 0``: the whole episode);
-* cost of transport = Σ_t ``eval/pos_power`` / Σ_t ``eval/speed_xy``, where pos_power is
-  Σ_sim-substeps Σ_12 joints [τ·q̇]⁺ (the paper's definition, "J·s/m");
-* upright fraction = mean of ``eval/upright`` (upright cosine > 0.9);
-* terminated fraction.
-
-Metrics are averaged over episodes, then the symmetry index RSI = 2|X_R − X_L|/(X_R + X_L)
-compares the two sides. With several seeds each is evaluated and mean ± std reported.
-Other tasks get the mean deterministic episode return. Results are printed as a table
-and written to ``RUN_DIR/eval.json``.
+The task's `symmrl.envs.protocol.EvalProtocol` (from the registry) names the conditions
+the policy is evaluated in, each a set of task overrides on top of the run's own and
+``--env``; the policy acts deterministically (the mean) in ``make(task, num_envs=N,
+**overrides)`` for ``--episodes`` episode lengths per condition and seed. The protocol
+reduces each rollout to metrics (averaged over complete episodes), and may compare the
+conditions (stand_turn: the symmetry index RSI of left and right turns,
+`symmrl.envs.stand_turn_eval`); a task without a protocol gets its mean episode
+return. With several seeds each is evaluated and mean ± std reported. The protocol's
+settings are flags of this command (``--help`` with ``--run`` lists them). Results are
+printed as a table and written to ``RUN_DIR/eval.json``.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
-import math
 import os
 import sys
-from typing import Any
+from typing import Annotated, Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import tyro
-import yaml
 
-from symmrl import compile_cache
-from symmrl.ppo.checkpoint import restore_portable
+from symmrl import cli, compile_cache
+from symmrl.config import merge_overrides
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,17 +37,9 @@ class EvalCLI:
     run: str
     """Run directory (holds policy/ and config.yaml)."""
     num_envs: int = 256
-    """Parallel evaluation envs per side (the reference uses 2000)."""
+    """Parallel evaluation envs per condition (the reference uses 2000)."""
     episodes: int = 2
     """Episode lengths of simulation per env; only complete episodes count."""
-    settle_s: float = 5.0
-    """Heading error counts steps at t >= settle_s seconds of each episode (0: all)."""
-    turn: float = math.pi / 2
-    """Commanded turn, rad: left = +turn, right = -turn."""
-    mirrored_start: bool = True
-    """Start the right turns at gait phase 0.5, the mirror image of the left turns' 0, so
-    the two sides' start distributions are mirror images and RSI measures the policy
-    (False: both at the reference's phase 0, which is not a mirror pair)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML) on top of the run's own, e.g.
     ``--env physics=reference`` evaluates a policy trained with ``physics=fast`` in the
@@ -73,150 +55,78 @@ class EvalCLI:
         for name in ("num_envs", "episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.settle_s < 0:
-            raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
 
 
-def rsi(x_right: float, x_left: float) -> float:
-    """Symmetry index 2|X_R − X_L| / (X_R + X_L) (a fraction; ×100 for percent)."""
-    return 2.0 * abs(x_right - x_left) / (x_right + x_left)
+def parse_args(argv: list[str] | None = None) -> tuple[EvalCLI, Any]:
+    """``(common settings, protocol settings)``; the run's task (``--run``, read first)
+    decides which protocol settings are flags."""
+    from symmrl.envs import protocol
+    from symmrl.envs.protocol import NoSettings
+    from symmrl.ppo.policy_io import read_meta
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--run", default=None)
+    known, _ = pre.parse_known_args(argv)
+    meta = read_meta(known.run) if known.run else None
+    settings = protocol(meta["task"]).settings if meta else NoSettings
+    args_cls = dataclasses.make_dataclass("EvalArgs", [
+        ("common", Annotated[EvalCLI, tyro.conf.OmitArgPrefixes]),
+        ("protocol", Annotated[settings, tyro.conf.OmitArgPrefixes],
+         dataclasses.field(default_factory=settings)),
+    ], frozen=True)
+    note = "" if meta else "\n\nWith --run, --help also lists the task's evaluation settings."
+    args = tyro.cli(args_cls, args=argv, description=f"{EvalCLI.__doc__}{note}")
+    return args.common, args.protocol
 
 
-def episode_metrics(metrics: dict[str, np.ndarray], step_in_ep: np.ndarray, done: np.ndarray,
-                    terminated: np.ndarray, dt: float, settle_s: float) -> dict[str, float]:
-    """Per-episode stand_turn metrics averaged over complete episodes.
-
-    Args:
-      metrics: ``eval/heading_error``, ``eval/pos_power``, ``eval/speed_xy``,
-        ``eval/upright``, each ``[T, B]``.
-      step_in_ep: ``[T, B]`` 1-based step index within the episode.
-      done, terminated: ``[T, B]`` episode ended at t / by termination.
-      dt: policy step, s.
-      settle_s: heading error ignores steps before this time.
-    """
-    T, B = done.shape
-    done = done > 0
-    ep = np.concatenate([np.zeros((1, B), int), np.cumsum(done, 0)[:-1]], 0)  # episode id
-    n_ep = int(ep.max()) + 1
-    flat = lambda x: np.asarray(x, np.float64).reshape(-1)
-    idx = (ep * B + np.arange(B)[None]).reshape(-1)
-
-    def per_ep(x):
-        out = np.zeros(n_ep * B)
-        np.add.at(out, idx, flat(x))
-        return out
-
-    settled = (step_in_ep * dt >= settle_s).astype(np.float64)
-    he_sum, he_n = per_ep(metrics["eval/heading_error"] * settled), per_ep(settled)
-    power, speed = per_ep(metrics["eval/pos_power"]), per_ep(metrics["eval/speed_xy"])
-    upright, steps = per_ep(metrics["eval/upright"]), per_ep(np.ones((T, B)))
-    complete = per_ep(done) > 0
-    term = per_ep(terminated * done) > 0
-    has_he = complete & (he_n > 0)
-    return {
-        "heading_error": float(np.mean(he_sum[has_he] / he_n[has_he])) if has_he.any() else math.nan,
-        "cot": float(np.mean(power[complete] / np.maximum(speed[complete], 1e-9)))
-        if complete.any() else math.nan,
-        "upright_frac": float(np.mean(upright[complete] / steps[complete]))
-        if complete.any() else math.nan,
-        "terminated_frac": float(np.mean(term[complete])) if complete.any() else math.nan,
-        "episodes": int(complete.sum()),
-    }
-
-
-def load_policy_dir(run_dir: str) -> tuple[dict, dict]:
-    """``(meta, tree)`` of ``RUN_DIR/policy``; tree = {obs_stats, actor[, dense_actor]}."""
-    pdir = os.path.join(os.path.abspath(run_dir), "policy")
-    if not os.path.exists(os.path.join(pdir, "policy.yaml")):
-        raise ValueError(f"no trained policy in {run_dir} (policy/policy.yaml missing)")
-    with open(os.path.join(pdir, "policy.yaml")) as f:
-        meta = yaml.safe_load(f)
-    tree = restore_portable(os.path.join(pdir, "params"))
-    return meta, tree
-
-
-def make_policy(meta: dict, env) -> Any:
-    """``policy(tree, obs) -> (mean, log_std)`` of a saved policy (`load_policy_dir`) in
-    ``env``: observation normalisation with the saved statistics, then the actor."""
-    from symmrl.nets import make_actor_critic
-    from symmrl.normalize import RunningStats, normalize
-
-    hidden = tuple(meta["actor_hidden"])
-    ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"])
-
-    def policy(tree, obs):
-        stats = RunningStats(**tree["obs_stats"])
-        return ac.actor_apply(tree["actor"], normalize(stats, obs, meta["obs_clip"]))
-
-    return policy
-
-
-def seed_slice(tree: Any, meta: dict, s: int) -> Any:
-    """Seed ``s`` of a (possibly multi-seed) saved policy tree."""
-    seeds = int(meta.get("seeds", 1))
-    if not 0 <= s < seeds:
-        raise ValueError(f"seed index {s} out of range: the policy has {seeds} seed(s)")
-    return jax.tree.map(lambda x: x[s], tree) if seeds > 1 else tree
-
-
-def _rollout_fn(env, meta: dict, steps: int):
+def _rollout_fn(env, apply, steps: int):
     from symmrl.ppo.rollout import rollout
-
-    act = make_policy(meta, env)
 
     def go(tree, key):
         value = lambda p, c: jnp.zeros(c.shape[:-1])
         k_reset, k_roll = jax.random.split(key)
         s0 = env.reset(k_reset)
-        _, tr = rollout(env, act, value, tree, s0, k_roll, steps, deterministic=True)
+        _, tr = rollout(env, apply, value, tree, s0, k_roll, steps, deterministic=True)
         return tr
 
     return jax.jit(go)
 
 
-def evaluate(args: EvalCLI) -> dict[str, Any]:
-    """Runs the evaluation; returns the JSON-able results."""
-    from symmrl.envs import make
+def evaluate(args: EvalCLI, settings: Any = None) -> dict[str, Any]:
+    """Runs the evaluation (``settings``: the protocol's, default its defaults); returns
+    the JSON-able results."""
+    from symmrl.envs import make, protocol
+    from symmrl.envs.protocol import Rollout
+    from symmrl.ppo.policy_io import load
 
-    meta, tree = load_policy_dir(args.run)
-    task, seeds = meta["task"], int(meta.get("seeds", 1))
-    from symmrl.train import parse_overrides
-
-    overrides = {**(meta.get("env") or {}), **parse_overrides(args.env)}
-    sides = {"left": args.turn, "right": -args.turn} if task == "stand_turn" else {"all": None}
-    results: dict[str, Any] = {"task": task, "variant": meta["variant"], "seeds": seeds,
-                               "settings": dataclasses.asdict(args), "env": overrides,
-                               "per_seed": []}
-    per_side: dict[str, list[dict]] = {s: [] for s in sides}
-    for side, turn in sides.items():
-        kw = {**overrides, "eval_turn": turn} if turn is not None else overrides
-        if side == "right" and args.mirrored_start:  # the mirror of phase 0 (left side)
-            kw = {**kw, "init_clock": (float(overrides.get("init_clock", 0.0)) + 0.5) % 1.0}
-        env = make(task, num_envs=args.num_envs, **kw)
-        steps = args.episodes * env.episode_length
-        go = _rollout_fn(env, meta, steps)
+    policy = load(args.run)
+    task, seeds = policy.task, policy.seeds
+    proto = protocol(task)
+    settings = proto.settings() if settings is None else settings
+    overrides = merge_overrides(policy.env_overrides, cli.parse_overrides(args.env))
+    results: dict[str, Any] = {
+        "task": task, "variant": policy.meta["variant"], "seeds": seeds,
+        "settings": {**dataclasses.asdict(args), **dataclasses.asdict(settings)},
+        "env": overrides, "per_seed": []}
+    per: dict[str, list[dict]] = {}
+    for name, cond in proto.conditions(settings, overrides).items():
+        env = make(task, num_envs=args.num_envs, **merge_overrides(overrides, cond))
+        go = _rollout_fn(env, policy.apply_fn(env.symmetry), args.episodes * env.episode_length)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
+        per[name] = []
         for s in range(seeds):
-            tr = jax.device_get(go(seed_slice(tree, meta, s), jax.random.PRNGKey(args.seed + s)))
-            done = np.maximum(tr.terminated, tr.truncated)
-            if turn is None:
-                n = done.sum()
-                m = {"return": float((tr.episode_return * done).sum() / max(n, 1)),
-                     "episodes": int(n)}
-            else:
-                m = episode_metrics(tr.metrics, tr.episode_length, done, tr.terminated, dt,
-                                    args.settle_s)
-            per_side[side].append(m)
-    summary = {}
-    for side, ms in per_side.items():
-        summary[side] = {k: _mean_std([m[k] for m in ms]) for k in ms[0]}
-    if task == "stand_turn":
-        summary["rsi"] = {
-            k: _mean_std([rsi(r[k], l[k]) for r, l in zip(per_side["right"], per_side["left"],
-                                                           strict=True)])
-            for k in ("heading_error", "cot")}
+            tr = jax.device_get(go(policy.seed_params(s), jax.random.PRNGKey(args.seed + s)))
+            ro = Rollout(tr.metrics, tr.episode_length, np.maximum(tr.terminated, tr.truncated),
+                         tr.terminated, tr.episode_return, dt)
+            per[name].append(proto.episode_metrics(settings, ro))
+    summary = {name: {k: _mean_std([m[k] for m in ms]) for k in ms[0]}
+               for name, ms in per.items()}
+    if proto.compare is not None:
+        for row, values in proto.compare(settings, per).items():
+            summary[row] = {k: _mean_std(v) for k, v in values.items()}
     results["summary"] = summary
-    results["per_seed"] = per_side
+    results["per_seed"] = per
     return results
 
 
@@ -226,7 +136,7 @@ def _mean_std(xs: list[float]) -> dict[str, float]:
 
 
 def format_table(results: dict[str, Any]) -> str:
-    """A plain-text table: one row per side (and RSI), one column per metric."""
+    """A plain-text table: one row per condition (and comparison), one column per metric."""
     rows = []
     for side, ms in results["summary"].items():
         cells = [f"{k} {v['mean']:.4g}" + (f" ± {v['std']:.2g}" if v["n"] > 1 else "")
@@ -236,16 +146,17 @@ def format_table(results: dict[str, Any]) -> str:
     return "\n".join([head, *rows])
 
 
+def _evaluate(argv):
+    args, settings = parse_args(argv)
+    compile_cache.enable(args.compile_cache)
+    return args, evaluate(args, settings)
+
+
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = tyro.cli(EvalCLI, args=argv)
-        compile_cache.enable(args.compile_cache)
-        results = evaluate(args)
-    except SystemExit as e:
-        return int(e.code or 0)
-    except (ValueError, KeyError, NotImplementedError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, code = cli.call(_evaluate, argv)
+    if code is not None:
+        return code
+    args, results = out
     print(format_table(results))
     path = os.path.join(args.run, args.out)
     with open(path, "w") as f:

@@ -594,10 +594,6 @@ class ObsSpec:
             raise ValueError("stack() applies to a single-frame spec")
         return ObsSpec(self.terms, frames=n)
 
-    def concat(self, extra: ObsSpec) -> StackedSpec:
-        """This (possibly stacked) spec followed by another, e.g. critic privileged extras."""
-        return StackedSpec((self, extra))
-
     def build(self, values: dict[str, Any], xp: Any = np) -> Any:
         """Concatenates a dict of per-term arrays in spec order (single frame).
 
@@ -616,32 +612,6 @@ class ObsSpec:
                 raise ValueError(f"term {t.name!r} has size {v.shape[-1]}, spec says {t.size}")
             parts.append(v)
         return xp.concatenate(parts, axis=-1)
-
-
-@dataclasses.dataclass(frozen=True)
-class StackedSpec:
-    """Several specs laid end to end (a stacked actor history, then critic extras)."""
-
-    parts: tuple[ObsSpec, ...]
-
-    @property
-    def size(self) -> int:
-        return sum(p.size for p in self.parts)
-
-    @property
-    def rep(self) -> Rep:
-        return Rep.direct_sum([p.rep for p in self.parts])
-
-    def slice(self, name: str, frame: int = -1, part: int | None = None) -> slice:
-        """Locates ``name`` in the first part that has it (or in ``part``)."""
-        offset = 0
-        for k, p in enumerate(self.parts):
-            if (part is None or part == k) and name in p.names:
-                s = p.slice(name, frame)
-                return slice(s.start + offset, s.stop + offset)
-            offset += p.size
-        names = [n for p in self.parts for n in p.names]
-        raise KeyError(f"unknown observation term {name!r}; terms: {', '.join(names)}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -37,7 +37,8 @@ import numpy as np
 import tyro
 import yaml
 
-from symmrl import compile_cache
+from symmrl import cli, compile_cache
+from symmrl.config import merge_overrides
 from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 # Fields a resumed run may change; anything else would make it a different run.
@@ -56,21 +57,9 @@ class TrainCLI:
     resume: str | None = None
     """Continue the run in this directory from its latest checkpoint (same numbers)."""
     env: tuple[str, ...] = ()
-    """Task overrides KEY=VALUE (values read as YAML) on top of the preset's 'env:' section,
-    e.g. --env physics=fast episode_length=500; unknown keys are errors."""
-
-
-def _tasks() -> tuple[str, ...]:
-    from symmrl.envs import names
-
-    return names()
-
-
-def check_task(task: str) -> None:
-    """Raises ValueError naming the registered tasks if ``task`` is not one."""
-    tasks = _tasks()
-    if task not in tasks:
-        raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
+    """Task overrides KEY=VALUE (values read as YAML; KEY.SUB=VALUE for nested settings) on
+    top of the preset's 'env:' section, e.g. --env physics=fast reward_scales.upright=2.0;
+    unknown keys are errors. The task's settings are listed above."""
 
 
 def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
@@ -91,6 +80,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--config", default=None)
     pre.add_argument("--resume", default=None)
+    pre.add_argument("--task", default=None)
     known, _ = pre.parse_known_args(argv)
     base = TrainConfig()
     if known.resume:
@@ -102,41 +92,28 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | No
         if not os.path.exists(known.config):
             raise ValueError(f"--config {known.config}: no such file")
         base = load_yaml_config(known.config)
+    task = known.task or base.task
     description = (
-        f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\nvariants: ppo (MLP actor-critic), "
-        "aug (MLPs + minibatches augmented with their mirror images), eqic (equivariant actor "
-        "with tied std, invariant critic)"
+        f"{TrainCLI.__doc__}\n\ntasks: {', '.join(cli.task_names())}.\n\nvariants: ppo (MLP "
+        "actor-critic), aug (MLPs + minibatches augmented with their mirror images), eqic "
+        "(equivariant actor with tied std, invariant critic)\n\n" + cli.task_help(task)
     )
-    cli = tyro.cli(TrainCLI, args=argv, description=description,
-                   default=TrainCLI(train=base, config=known.config, resume=known.resume))
-    cfg = cli.train
-    check_task(cfg.task)
-    if cli.env:
-        if cli.resume:
+    args = tyro.cli(TrainCLI, args=argv, description=description,
+                    default=TrainCLI(train=base, config=known.config, resume=known.resume))
+    cfg = args.train
+    cli.check_task(cfg.task)
+    if args.env:
+        if args.resume:
             raise ValueError("cannot change env when resuming (--env); the run keeps its own")
-        cfg = dataclasses.replace(cfg, env={**cfg.env_overrides, **parse_overrides(cli.env)})
-    if cli.resume:
+        cfg = dataclasses.replace(cfg, env=merge_overrides(cfg.env_overrides,
+                                                           cli.parse_overrides(args.env)))
+    if args.resume:
         changed = [f.name for f in dataclasses.fields(TrainConfig)
                    if f.name not in RESUMABLE and getattr(cfg, f.name) != getattr(base, f.name)]
         if changed:
             raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
                              f"{', '.join(RESUMABLE)} may differ")
-    return cfg, cli.resume
-
-
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``["KEY=VALUE", ...]`` to a dict, each value parsed as YAML (``1`` int, ``a`` str).
-
-    Raises:
-      ValueError: on an item without ``=``.
-    """
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"an override must be KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
-    return out
+    return cfg, args.resume
 
 
 def _new_run_dir(cfg: TrainConfig) -> str:
@@ -195,29 +172,20 @@ def finite_seeds(params: Any, seeds: int) -> np.ndarray:
     return np.asarray(jax.vmap(all_finite)(params) if seeds > 1 else all_finite(params)[None])
 
 
-def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
-    """What `symmrl.eval` needs to rebuild the actor."""
-    return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
-            "seeds": cfg.seeds, "seed": cfg.seed, "obs_size": trainer.symmetry.obs.size,
-            "action_size": trainer.symmetry.action.size,
-            "actor_hidden": list(cfg.ppo.actor_hidden), "activation": cfg.ppo.activation,
-            "obs_clip": cfg.ppo.obs_clip, "env": dict(cfg.env)}
-
-
 def build(cfg: TrainConfig):
     """The env and `Trainer` of a config."""
     from symmrl.envs import make
     from symmrl.ppo.train import Trainer
 
-    check_task(cfg.task)
+    cli.check_task(cfg.task)
     env = make(cfg.task, num_envs=cfg.ppo.num_envs, **cfg.env_overrides)
     return env, Trainer(env, cfg.ppo, cfg.variant)
 
 
 def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None) -> str:
     """Trains (or continues) a run; returns its directory. ``built``: `build(cfg)`."""
-    from symmrl.ppo import parallel
-    from symmrl.ppo.checkpoint import Checkpointer, save_policy
+    from symmrl.ppo import parallel, policy_io
+    from symmrl.ppo.checkpoint import Checkpointer
     from symmrl.ppo.logging import RunLogger
 
     warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
@@ -271,7 +239,8 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
                       f"continue with --resume {run_dir}")
         if ckpt.latest_step() != u:
             ckpt.save(u, state)
-        save_policy(os.path.join(run_dir, "policy"), trainer, state, policy_meta(cfg, trainer))
+        policy_io.save(os.path.join(run_dir, "policy"), trainer, state,
+                       policy_io.policy_meta(cfg, trainer))
     finally:
         stop.restore()
         log.close()
@@ -280,24 +249,24 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
     return run_dir
 
 
+def _setup(argv: Sequence[str] | None):
+    cfg, resume = parse_args(argv)
+    from symmrl.ppo import parallel
+
+    compile_cache.enable(cfg.compile_cache)
+    if cfg.distributed:
+        parallel.initialize_distributed()
+    built = build(cfg)
+    parallel.check_divisible(cfg.ppo.num_envs, parallel.make_mesh(cfg.devices or None))
+    return cfg, resume, built
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """The command; bad settings print ``error: ...`` and return 2 (no traceback)."""
-    try:
-        cfg, resume = parse_args(argv)
-        from symmrl.ppo import parallel
-
-        compile_cache.enable(cfg.compile_cache)
-
-        if cfg.distributed:
-            parallel.initialize_distributed()
-        built = build(cfg)
-        parallel.check_divisible(cfg.ppo.num_envs, parallel.make_mesh(cfg.devices or None))
-    except SystemExit as e:  # tyro: --help (0) or a parse / validation error (2)
-        return int(e.code or 0)
-    except (ValueError, KeyError, NotImplementedError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"error: {msg}", file=sys.stderr)
-        return 2
+    setup, code = cli.call(_setup, argv)
+    if code is not None:
+        return code
+    cfg, resume, built = setup
     try:
         run(cfg, resume, built)
     except TrainingDiverged as e:
@@ -312,7 +281,6 @@ __all__ = [
     "TrainConfig",
     "TrainingDiverged",
     "build",
-    "check_task",
     "finite_seeds",
     "load_yaml_config",
     "main",

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 import tyro
 
-from symmrl import compile_cache
+from symmrl import cli, compile_cache
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,24 +92,22 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
     """Runs the rollout (jitted scan); returns ``(pure env, Recording)``."""
     from symmrl.envs import make
 
-    meta = tree = None
+    policy = tree = None
     task, overrides = args.task, {}
     if args.run is not None:
-        from symmrl.eval import load_policy_dir, seed_slice
+        from symmrl.ppo.policy_io import load
 
-        meta, tree = load_policy_dir(args.run)
-        task, overrides = meta["task"], dict(meta.get("env") or {})
-        tree = seed_slice(tree, meta, args.seed_index)
+        policy = load(args.run)
+        task, overrides = policy.task, policy.env_overrides
+        tree = policy.seed_params(args.seed_index)
     n = 2 if args.twin else 1
     env = make(task, num_envs=n, randomize=args.randomize, **overrides)
     pure = env.unwrapped
     if not hasattr(pure, "mj_model"):
         raise ValueError(f"task {task!r} has no MuJoCo model to draw (view needs an MJX task)")
     sym = env.symmetry
-    if meta is not None:
-        from symmrl.eval import make_policy
-
-        act = make_policy(meta, env)
+    if policy is not None:
+        act = policy.apply_fn(env.symmetry)
         first = lambda s, k: act(tree, s.obs[:1])[0]
     elif args.actions == "zero":
         first = lambda s, k: jnp.zeros((1, env.action_size))
@@ -237,16 +235,17 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
     stream.flush()
 
 
+def _record(argv):
+    args = tyro.cli(ViewCLI, args=argv)
+    compile_cache.enable(args.compile_cache)
+    return (args, *record(args))
+
+
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = tyro.cli(ViewCLI, args=argv)
-        compile_cache.enable(args.compile_cache)
-        pure, rec = record(args)
-    except SystemExit as e:
-        return int(e.code or 0)
-    except (ValueError, KeyError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, code = cli.call(_record, argv)
+    if code is not None:
+        return code
+    args, pure, rec = out
     write_rrd(pure.mj_model, rec, args.out, args.twin_offset)
     upto = rec.first_episode()
     if args.twin:

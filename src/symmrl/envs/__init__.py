@@ -1,13 +1,23 @@
 """Environments: the pure `Env` contract, thin wrappers, `VecEnv` and the task registry.
 
+Layers, ground up: `robots` (robots as values) → `legged` (`LeggedEnv`: physics, PD,
+DR, contacts, pushes, the mirror) → tasks (``stand_turn``, ``probe``) → `wrappers`.
 ``symmrl.envs.make(name, *, num_envs=None, randomize=True, **overrides)`` builds a task;
 tasks are imported lazily, on first use.
 """
 
-from symmrl.envs.base import Env, State
-from symmrl.envs.config import ConfigError, replace_checked
-from symmrl.envs.registry import make, make_config, names, register, temporary_registry
-from symmrl.envs.wrappers import VecEnv, replicated_mean, with_params, wrap
+from symmrl.config import ConfigError, replace_checked
+from symmrl.envs.base import Env, State, with_params
+from symmrl.envs.registry import (
+    make,
+    make_config,
+    names,
+    protocol,
+    register,
+    spec,
+    temporary_registry,
+)
+from symmrl.envs.wrappers import VecEnv, replicated_mean, wrap
 
 __all__ = [
     "ConfigError",
@@ -17,9 +27,11 @@ __all__ = [
     "make",
     "make_config",
     "names",
+    "protocol",
     "register",
     "replace_checked",
     "replicated_mean",
+    "spec",
     "temporary_registry",
     "with_params",
     "wrap",

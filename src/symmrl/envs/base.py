@@ -8,6 +8,7 @@ randomization and observation history are thin wrappers (`symmrl.envs.wrappers`)
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping
 from typing import Any
 
 import jax
@@ -39,6 +40,20 @@ class State:
     truncated: jax.Array
     info: dict[str, Any] = struct.field(default_factory=dict)
     metrics: dict[str, Any] = struct.field(default_factory=dict)
+
+
+def with_params(model: Any, params: Mapping[str, Any]) -> Any:
+    """Returns ``model`` (e.g. an ``mjx.Model``) with some fields replaced.
+
+    Args:
+      model: a pytree dataclass with ``tree_replace`` or ``replace``.
+      params: field name (dotted paths allowed, e.g. ``"opt.timestep"``) → full new value,
+        e.g. ``{"geom_friction": model.geom_friction.at[0, 0].set(mu)}``. Under ``vmap``
+        over ``params`` only these fields become batched.
+    """
+    if hasattr(model, "tree_replace"):
+        return model.tree_replace(dict(params))
+    return model.replace(**params)
 
 
 class Env(abc.ABC):

@@ -10,6 +10,11 @@ actuators. Under the reflection a rotation about axis ``a`` becomes a rotation a
 sign -1 (a slide joint: ``b = +M a`` gives +1). From the pairing it derives the signed
 permutation of the actuated joints in qpos order, the `SignedPerm` the env must use.
 
+`free_joint_reps(mj_model)` derives, from the same reflection, the signed permutations
+of a free root joint's qpos and qvel. `symmrl.envs.robots.base.Robot.load_model` runs
+both when a robot's scene is first built and compares them with the robot's declared
+representations.
+
 The check is exact up to ``tol`` (metres for positions; relative for mass, inertia and
 the other parameters), so a model that passes is symmetric in everything the physics
 sees, and a policy mirrored with the derived rep sees a mirrored world.
@@ -304,3 +309,22 @@ def check_mirror(mj_model: mujoco.MjModel, tol: float = 1e-6) -> MirrorReport:
         joint_rep=rep,
         joint_names=tuple(name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in actuated),
     )
+
+
+def free_joint_reps(mj_model: mujoco.MjModel) -> tuple[SignedPerm, SignedPerm] | None:
+    """The mirror's action on a free root joint, derived from ``M``: ``(qpos [7], qvel [6])``.
+
+    Position ``p → M p``; the orientation ``R → M R M``, i.e. the quaternion
+    ``(w, v) → (w, −M v)``; the linear velocity ``v → M v`` and the angular velocity (an
+    axial vector, body frame) ``ω → −M ω``. None if joint 0 is not a free joint at
+    ``qpos[0:7]``, ``qvel[0:6]``.
+    """
+    m = mj_model
+    if not (m.njnt and m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+            and m.jnt_qposadr[0] == 0 and m.jnt_dofadr[0] == 0):
+        return None
+    quat = np.diag(np.concatenate([[1.0], -np.diag(M)]))
+    block = lambda *ms: np.block([[a if i == j else np.zeros((len(a), len(b)))
+                                   for j, b in enumerate(ms)] for i, a in enumerate(ms)])
+    return (SignedPerm.from_matrix(block(M, quat)), SignedPerm.from_matrix(block(M, -M)))
+

@@ -1,7 +1,8 @@
 """The probe task: a tiny pure-JAX, mirror-symmetric goal-reaching point mass (no MJX).
 
 A correct PPO solves it in well under a minute on two CPU cores, so it is the learning
-test of every variant (``tests/test_ppo.py``) and the target of the fast CLI smoke.
+test of every variant (``tests/test_ppo.py``), the target of the fast CLI smoke, and
+the toy env of the wrapper and registry tests.
 
 * state: position ``p``, velocity ``v``, goal ``g`` in the plane; mass ``m`` and damping
   ``c`` are per-env domain-randomization parameters (``info["dr"]``) kept across resets;
@@ -23,9 +24,11 @@ import jax
 import jax.numpy as jnp
 
 from symmrl.envs.base import Env, State
+from symmrl.envs.info_spec import InfoSpec, InfoTerm
+from symmrl.envs.registry import TaskSpec
 from symmrl.symmetry import MDPSymmetry, ObsSpec, SignedPerm, Term, invariant
 
-__all__ = ["Probe", "ProbeConfig", "make_env"]
+__all__ = ["TASK", "Probe", "ProbeConfig", "make_env"]
 
 _XY = SignedPerm([0, 1], [1, -1])  # a planar polar vector under y → −y
 
@@ -34,19 +37,25 @@ _XY = SignedPerm([0, 1], [1, -1])  # a planar polar vector under y → −y
 class ProbeConfig:
     """Probe task settings."""
 
-    episode_length: int = dataclasses.field(default=50, metadata={"doc": "steps per episode"})
-    dt: float = dataclasses.field(default=0.1, metadata={"doc": "integration step, s"})
-    force_gain: float = dataclasses.field(default=3.0, metadata={"doc": "N per unit action"})
-    arena_radius: float = dataclasses.field(
-        default=2.5, metadata={"doc": "terminate when |p| exceeds this, m"}
-    )
-    reward_width: float = dataclasses.field(default=0.5, metadata={"doc": "reward length scale, m"})
-    mass_range: tuple[float, float] = dataclasses.field(
-        default=(0.5, 1.5), metadata={"doc": "DR range of the mass, kg"}
-    )
-    damping_range: tuple[float, float] = dataclasses.field(
-        default=(0.5, 2.0), metadata={"doc": "DR range of the linear damping, 1/s"}
-    )
+    episode_length: int = 50
+    """steps per episode"""
+    dt: float = 0.1
+    """integration step, s"""
+    force_gain: float = 3.0
+    """N per unit action"""
+    arena_radius: float = 2.5
+    """terminate when |p| exceeds this, m"""
+    reward_width: float = 0.5
+    """reward length scale, m"""
+    mass_range: tuple[float, float] = (0.5, 1.5)
+    """DR range of the mass, kg"""
+    damping_range: tuple[float, float] = (0.5, 2.0)
+    """DR range of the linear damping, 1/s"""
+    history_length: int = 1
+    """stacked obs frames"""
+
+
+INFO = InfoSpec((InfoTerm("dr", None, "mass, damping: drawn at creation, kept across resets"),))
 
 
 class Probe(Env):
@@ -70,6 +79,7 @@ class Probe(Env):
     critic_obs_size = property(lambda self: 8)
     action_size = property(lambda self: 2)
     episode_length = property(lambda self: self.config.episode_length)
+    history_length = property(lambda self: self.config.history_length)
 
     @property
     def symmetry(self) -> MDPSymmetry:
@@ -97,7 +107,7 @@ class Probe(Env):
               "damping": self._draw(k_c, self.config.damping_range)}
         obs, critic = self._obs(data, dr)
         zero = jnp.zeros(())
-        return State(data, obs, critic, zero, zero, zero, info={"dr": dr},
+        return State(data, obs, critic, zero, zero, zero, info=INFO.build({"dr": dr}),
                      metrics={"reward/goal": zero, "distance": jnp.linalg.norm(
                          data["p"] - data["goal"])})
 
@@ -110,7 +120,7 @@ class Probe(Env):
         obs, critic = self._obs(data, dr)
         dist = jnp.linalg.norm(p - data["goal"])
         reward = jnp.exp(-(dist / c.reward_width) ** 2)
-        terminated = (jnp.linalg.norm(p) > c.arena_radius).astype(jnp.float32)
+        terminated = (jnp.linalg.norm(p) > c.arena_radius).astype(reward.dtype)
         return state.replace(data=data, obs=obs, critic_obs=critic, reward=reward,
                              terminated=terminated, truncated=jnp.zeros(()),
                              metrics={"reward/goal": reward, "distance": dist})
@@ -119,10 +129,14 @@ class Probe(Env):
         flip = lambda x: x * jnp.array([1.0, -1.0])
         data = {k: flip(state.data[k]) for k in ("p", "v", "goal")}
         return state.replace(data=data, obs=self.symmetry.obs(state.obs),
-                             critic_obs=self.symmetry.critic_obs(state.critic_obs))
+                             critic_obs=self.symmetry.critic_obs(state.critic_obs),
+                             info=INFO.mirror(state.info))
 
 
 def make_env(config: ProbeConfig, *, randomize: bool = True) -> Probe:
     """The registry factory for ``"probe"``."""
     return Probe(config, randomize=randomize)
 
+
+TASK = TaskSpec(make_env, ProbeConfig)
+"""The registry's entry: evaluated by its mean return (no protocol of its own)."""

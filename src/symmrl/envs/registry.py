@@ -1,10 +1,11 @@
-"""The task registry: names → (factory, config class), and `make`.
+"""The task registry: names → `TaskSpec` (factory, config class, eval protocol), and `make`.
 
 Built-in tasks are listed by name with the module that implements them and are
 imported on first use, so ``import symmrl.envs`` works before every task exists. A
-task module ``symmrl.envs.<name>`` provides ``make_env(config, *, randomize) -> Env``
-and its config class (a frozen dataclass, defaults = reference values), named in
-`_BUILTIN`. `register` adds tasks at run time; `temporary_registry` (a context
+task module ``symmrl.envs.<name>`` defines ``TASK = TaskSpec(make_env, ConfigClass,
+protocol)``: ``make_env(config, *, randomize) -> Env``, its config (a frozen dataclass,
+defaults = reference values) and its `symmrl.envs.protocol.EvalProtocol` (None: the
+mean return). `register` adds tasks at run time; `temporary_registry` (a context
 manager) restores the registry afterwards, for tests.
 """
 
@@ -16,40 +17,39 @@ import importlib
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from symmrl.config import replace_checked
 from symmrl.envs.base import Env
-from symmrl.envs.config import replace_checked
+from symmrl.envs.protocol import RETURNS, EvalProtocol
 
-__all__ = ["TaskSpec", "make", "make_config", "names", "register", "temporary_registry"]
+__all__ = ["TaskSpec", "make", "make_config", "names", "protocol", "register", "spec",
+           "temporary_registry"]
 
 
 @dataclasses.dataclass(frozen=True)
 class TaskSpec:
-    """A registered task: ``factory(config, *, randomize) -> Env`` and its config class."""
+    """A registered task.
+
+    Attributes:
+      factory: ``factory(config, *, randomize) -> Env``.
+      config_cls: its config, a frozen dataclass (defaults: the reference values).
+      protocol: how ``symmrl.eval`` evaluates it; None: `RETURNS`.
+    """
 
     factory: Callable[..., Env]
     config_cls: type
+    protocol: EvalProtocol | None = None
 
 
-@dataclasses.dataclass(frozen=True)
-class _Lazy:
-    """A built-in task resolved on first use; ``module is None``: not implemented yet."""
-
-    module: str | None
-    factory: str = "make_env"
-    config_cls: str = ""
-
-
-_BUILTIN: dict[str, _Lazy] = {
-    "door": _Lazy(None),
-    "dribble": _Lazy(None),
-    "probe": _Lazy("symmrl.envs.probe", "make_env", "ProbeConfig"),
-    "slope": _Lazy(None),
-    "stand_turn": _Lazy("symmrl.envs.stand_turn", "make_env", "StandTurnConfig"),
-    "toy": _Lazy("symmrl.envs.toy", "make_env", "ToyConfig"),
+_BUILTIN: dict[str, str | None] = {
+    "door": None,
+    "dribble": None,
+    "probe": "symmrl.envs.probe",
+    "slope": None,
+    "stand_turn": "symmrl.envs.stand_turn",
 }
+"""Built-in task → its module (defining ``TASK``); None: not implemented yet."""
 
-_REGISTRY: dict[str, TaskSpec | _Lazy] = dict(_BUILTIN)
-_resolving: str | None = None  # the built-in task whose module is being imported
+_REGISTRY: dict[str, TaskSpec | str | None] = dict(_BUILTIN)
 
 
 def names() -> tuple[str, ...]:
@@ -57,45 +57,49 @@ def names() -> tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
 
 
-def register(name: str, factory: Callable[..., Env], config_cls: type) -> None:
+def register(name: str, factory: Callable[..., Env], config_cls: type,
+             protocol: EvalProtocol | None = None) -> None:
     """Adds a task. ``factory(config, *, randomize: bool) -> Env``.
 
     Raises:
-      ValueError: if ``name`` is already registered (built-in names included; a built-in
-        task's module may register its own name while it is first imported), or
+      ValueError: if ``name`` is already registered (built-in names included), or
         ``config_cls`` is not a dataclass.
     """
     if not (isinstance(config_cls, type) and dataclasses.is_dataclass(config_cls)):
         raise ValueError(f"config_cls for task {name!r} must be a dataclass, got {config_cls!r}")
-    if name in _REGISTRY and name != _resolving:
+    if name in _REGISTRY:
         raise ValueError(f"task {name!r} is already registered")
-    _REGISTRY[name] = TaskSpec(factory, config_cls)
+    _REGISTRY[name] = TaskSpec(factory, config_cls, protocol)
 
 
-def _spec(name: str) -> TaskSpec:
+def spec(name: str) -> TaskSpec:
+    """The `TaskSpec` of a registered task (importing a built-in one's module).
+
+    Raises:
+      KeyError: unknown task (the message lists the registered ones).
+      NotImplementedError: a listed task whose module is not written yet.
+    """
     if name not in _REGISTRY:
         raise KeyError(f"unknown task {name!r}; choose one of: {', '.join(names())}")
     entry = _REGISTRY[name]
     if isinstance(entry, TaskSpec):
         return entry
-    if entry.module is None:
+    if entry is None:
         raise NotImplementedError(f"task {name!r} is not implemented yet")
-    global _resolving
-    _resolving = name
-    try:
-        mod = importlib.import_module(entry.module)
-    finally:
-        _resolving = None
-    again = _REGISTRY.get(name)
-    if isinstance(again, TaskSpec):  # the module registered itself on import
-        return again
-    return TaskSpec(getattr(mod, entry.factory), getattr(mod, entry.config_cls))
+    task = importlib.import_module(entry).TASK
+    if not isinstance(task, TaskSpec):
+        raise TypeError(f"{entry}.TASK must be a TaskSpec, got {type(task).__name__}")
+    return task
+
+
+def protocol(name: str) -> EvalProtocol:
+    """The task's eval protocol (`RETURNS` if it declares none)."""
+    return spec(name).protocol or RETURNS
 
 
 def make_config(name: str, **overrides: Any) -> Any:
     """The task's default config with checked ``overrides`` (see `replace_checked`)."""
-    spec = _spec(name)
-    return replace_checked(spec.config_cls(), overrides, where=f"task {name!r}")
+    return replace_checked(spec(name).config_cls(), overrides, where=f"task {name!r}")
 
 
 def make(name: str, *, num_envs: int | None = None, randomize: bool = True, **overrides: Any):
@@ -112,13 +116,12 @@ def make(name: str, *, num_envs: int | None = None, randomize: bool = True, **ov
     Raises:
       KeyError: unknown task (the message lists the registered ones).
       NotImplementedError: a listed task whose module is not written yet.
-      symmrl.envs.config.ConfigError: a bad override.
+      symmrl.config.ConfigError: a bad override.
     """
     from symmrl.envs.wrappers import wrap
 
-    spec = _spec(name)
-    config = replace_checked(spec.config_cls(), overrides, where=f"task {name!r}")
-    env = spec.factory(config, randomize=randomize)
+    task = spec(name)
+    env = task.factory(make_config(name, **overrides), randomize=randomize)
     if num_envs is None:
         return env
     return wrap(env, num_envs)

@@ -1,9 +1,11 @@
-"""Shared CyberDog2 reward terms (spec §2, §3.2) and the negative-scale reward curriculum.
+"""Reward terms the SymmLoco tasks share, and the negative-scale reward curriculum.
 
 Each term is a pure function of one unbatched env's quantities and returns the *raw*
-(unscaled) value; a task multiplies by scale·dt·curriculum, sums, and clips at ≥ 0.
-Leg order FL, FR, RL, RR (front ``[:2]``, rear ``[2:]``). The geometry they are fed
-(upright cosine, heading, contact forces) lives in `symmrl.envs.legged`.
+(unscaled) value; a task multiplies by scale·dt·curriculum, sums, and clips at ≥ 0
+(SymmLoco's ``legged_robot.py`` reward functions, ``only_positive_rewards``). Leg order
+FL, FR, RL, RR (front ``[:2]``, rear ``[2:]``). The quantities they are fed (upright
+cosine, heading, contact forces, PD targets, joint limits) come from
+`symmrl.envs.legged` and the robot (`symmrl.envs.robots.base.Robot`).
 """
 
 from __future__ import annotations
@@ -11,8 +13,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from symmrl.envs.robots import cyberdog2 as cd2
 
 # --------------------------------------------------------------------------- terms
 
@@ -43,9 +43,9 @@ def r_action_rate(a: jax.Array, a_prev: jax.Array) -> jax.Array:
     return jnp.sum((a - a_prev) ** 2)
 
 
-def r_action_q_diff(a: jax.Array, q_pre: jax.Array, t: jax.Array) -> jax.Array:
-    """Σ(q0 + 0.25a − q)² with the pre-step q, only while t ≤ 30."""
-    return jnp.sum((cd2.joint_targets(a) - q_pre) ** 2) * (t <= 30)
+def r_action_q_diff(target: jax.Array, q_pre: jax.Array, t: jax.Array) -> jax.Array:
+    """Σ(target − q)² of the action's PD targets with the pre-step q, only while t ≤ 30."""
+    return jnp.sum((target - q_pre) ** 2) * (t <= 30)
 
 
 def r_dof_vel(qd: jax.Array) -> jax.Array:
@@ -56,15 +56,16 @@ def r_dof_acc(qd: jax.Array, qd_prev: jax.Array, dt: float) -> jax.Array:
     return jnp.sum(((qd_prev - qd) / dt) ** 2)
 
 
-def soft_limits(frac: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
-    """Joint limits shrunk to ``frac`` of each range about its centre."""
-    mid = 0.5 * (cd2.JOINT_LOWER + cd2.JOINT_UPPER)
-    half = 0.5 * frac * (cd2.JOINT_UPPER - cd2.JOINT_LOWER)
+def soft_limits(lower, upper, frac: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    """Joint limits ``[J]`` shrunk to ``frac`` of each range about its centre."""
+    lower, upper = np.asarray(lower), np.asarray(upper)
+    mid = 0.5 * (lower + upper)
+    half = 0.5 * frac * (upper - lower)
     return mid - half, mid + half
 
 
-def r_dof_pos_limits(q: jax.Array) -> jax.Array:
-    lo, hi = soft_limits(0.95)
+def r_dof_pos_limits(q: jax.Array, lo: np.ndarray, hi: np.ndarray) -> jax.Array:
+    """Σ of how far q lies outside [lo, hi] (the `soft_limits`)."""
     return jnp.sum(jax.nn.relu(lo - q) + jax.nn.relu(q - hi))
 
 

@@ -1,5 +1,7 @@
-"""stand_turn observation layout (spec §3.2, §4): named terms with their mirror
-representations, the obs noise scales, and the noise-free observation itself.
+"""stand_turn observation layout: named terms with their mirror representations, the
+obs noise scales, and the noise-free observation itself (SymmLoco's
+``cyber2_stand_dance`` config and ``compute_observations``; the mirror as in its
+MorphoSymm field types).
 
 Actor frame (47): gravity, forward, command [vy·2, vx·2, ω_cmd·0.25], q − q0, q̇·0, last
 action, clock [sin 2π f_RL, sin 2π f_RR]. Critic extras (35): body-frame v ×2, ω ×0.25,
@@ -14,7 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from symmrl.envs import legged as lg
-from symmrl.envs.robots import cyberdog2 as cd2
 from symmrl.symmetry import (
     ObsSpec,
     SignedPerm,
@@ -54,10 +55,6 @@ EXTRAS_SPEC = ObsSpec((
     Term("contacts", SignedPerm.concat([invariant(1)] + [swap_pair()] * 5),
          "|F| > 0.1 N on " + ", ".join(CONTACT_BODIES)),
 ))
-STATIC_REP = {  # mirror of per-joint / per-leg info entries
-    "joint": quadruped_joints(), "joint_perm": quadruped_legs(3), "leg": quadruped_legs(1),
-}
-
 
 NOISE_SCALE = np.zeros(FRAME_SPEC.size, np.float32)
 """Uniform obs noise half-widths per frame entry (gravity, forward 0.05; q 0.01)."""
@@ -70,8 +67,9 @@ def omega_cmd(heading_cmd: jax.Array, h: jax.Array) -> jax.Array:
     return jnp.clip(0.5 * lg.wrap_angle(heading_cmd - h), -jnp.pi / 4, jnp.pi / 4) * 2
 
 
-def observe(data, info: dict, ids: lg.RobotIds) -> tuple[jax.Array, jax.Array]:
+def observe(env: lg.LeggedEnv, data, info: dict) -> tuple[jax.Array, jax.Array]:
     """Noise-free (frame [47], extras [35]) from qpos/qvel and info (no forward)."""
+    ids = env.ids
     quat = data.qpos[3:7]
     h = lg.heading(quat)
     cmd = info["cmd"]
@@ -81,7 +79,7 @@ def observe(data, info: dict, ids: lg.RobotIds) -> tuple[jax.Array, jax.Array]:
         "gravity": lg.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0])),
         "forward": lg.quat_rotate_inv(quat, jnp.array([1.0, 0.0, 0.0])),
         "command": jnp.stack([cmd["vy"] * 2.0, cmd["vx"] * 2.0, w_cmd * 0.25]),
-        "joint_pos": data.qpos[ids.qadr] - jnp.asarray(cd2.DEFAULT_ANGLES),
+        "joint_pos": data.qpos[ids.qadr] - jnp.asarray(env.robot.default_pose),
         "joint_vel": data.qvel[ids.dadr] * 0.0,
         "last_action": info["last_action"],
         "clock": jnp.sin(2 * jnp.pi * jnp.stack([g, g + 0.5])),
@@ -98,14 +96,3 @@ def observe(data, info: dict, ids: lg.RobotIds) -> tuple[jax.Array, jax.Array]:
         "contacts": info["contacts"],
     }, xp=jnp)
     return frame, extras
-
-
-def mirror_obs(x: jax.Array) -> jax.Array:
-    """Mirrors one frame, a stacked history, or either followed by the critic extras
-    (the representation is chosen by the size)."""
-    f, e = FRAME_SPEC.size, EXTRAS_SPEC.size
-    n, rem = divmod(x.shape[-1], f)
-    if rem == 0:
-        return FRAME_SPEC.rep.tile(n)(x)
-    n = (x.shape[-1] - e) // f
-    return FRAME_SPEC.rep.tile(n).concat(EXTRAS_SPEC.rep)(x)

@@ -17,13 +17,12 @@ Domain randomization is "vmap over the model": a task keeps its per-env paramete
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 
-from symmrl.envs.base import Env, State
+from symmrl.envs.base import Env, State, with_params
 from symmrl.symmetry import MDPSymmetry, ObsSpec, as_rep
 
 __all__ = [
@@ -40,20 +39,6 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def with_params(model: Any, params: Mapping[str, Any]) -> Any:
-    """Returns ``model`` (e.g. an ``mjx.Model``) with some fields replaced.
-
-    Args:
-      model: a pytree dataclass with ``tree_replace`` or ``replace``.
-      params: field name (dotted paths allowed, e.g. ``"opt.timestep"``) → full new value,
-        e.g. ``{"geom_friction": model.geom_friction.at[0, 0].set(mu)}``. Under ``vmap``
-        over ``params`` only these fields become batched.
-    """
-    if hasattr(model, "tree_replace"):
-        return model.tree_replace(dict(params))
-    return model.replace(**params)
 
 
 def replicated_mean(x: jax.Array) -> jax.Array:
@@ -371,6 +356,15 @@ class VecEnv(_Forwarding):
     def reset(self, key: jax.Array) -> State:
         keys = jax.random.split(key, self.num_envs)
         return jax.vmap(self.env.reset)(keys)
+
+    def spread_episode_starts(self, state: State, key: jax.Array) -> State:
+        """Each env's time-limit counter (`EpisodeLimit`'s ``info["episode_step"]``)
+        drawn from U{0, ..., episode_length - 1}, so that the first truncations are
+        spread out (rsl_rl's ``init_at_random_ep_len``); unchanged without one."""
+        if "episode_step" not in state.info:
+            return state
+        steps = jax.random.randint(key, (self.num_envs,), 0, self.episode_length)
+        return state.replace(info={**state.info, "episode_step": steps})
 
     def step(self, state: State, action: jax.Array) -> State:
         if action.shape[:1] != (self.num_envs,):

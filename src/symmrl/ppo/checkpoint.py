@@ -1,4 +1,4 @@
-"""Orbax checkpoints of the full train state, and the exported deployment policy.
+"""Orbax checkpoints of the full train state (the saved policy is `symmrl.ppo.policy_io`).
 
 `Checkpointer` wraps an orbax ``CheckpointManager``: each save is written to a temporary
 directory and renamed into place when complete (orbax's atomic finalize), so a crash
@@ -6,10 +6,6 @@ never leaves a checkpoint that restores wrongly; only the last ``keep`` are kept
 Restoring needs a target of the same structure (e.g. a fresh init), which also gives
 dtypes, the leading seed / env axes and the (unsaved) zero-size leaves of ``mjx.Data``;
 the state is stored as a flat dict of its non-empty leaves.
-
-`save_policy` writes what deployment needs: the actor's observation normaliser and
-actor parameters (for ``eqic`` also the equivalent dense MLP actor, ``export_dense``),
-plus ``policy.yaml`` describing sizes and settings.
 """
 
 from __future__ import annotations
@@ -18,10 +14,8 @@ import os
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
-import yaml
 
 
 class Checkpointer:
@@ -74,51 +68,3 @@ def _unpack(packed: dict[str, Any], target: Any) -> Any:
     leaves, treedef = jax.tree.flatten(target)
     out = [packed.get(f"{i:05d}", x) for i, x in enumerate(leaves)]
     return jax.tree.unflatten(treedef, out)
-
-
-def save_policy(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) -> None:
-    """Saves normaliser + actor params (and the dense export for equivariant nets).
-
-    With several seeds the arrays keep their leading ``[S]`` axis.
-    """
-    directory = os.path.abspath(directory)
-    tree = {"obs_stats": state.obs_stats, "actor": state.params["actor"]}
-    if trainer.ac.kind != "mlp":
-        def export(params):
-            return trainer.ac.export_dense(params)[1]["actor"]
-
-        seeds = meta.get("seeds", 1)
-        if seeds > 1:  # export_dense works on concrete arrays: one seed at a time
-            per_seed = [export(jax.tree.map(lambda x, i=i: x[i], state.params))
-                        for i in range(seeds)]
-            tree["dense_actor"] = jax.tree.map(lambda *xs: jnp.stack(xs), *per_seed)
-        else:
-            tree["dense_actor"] = export(state.params)
-    tree = jax.device_get(tree)  # host arrays: the files name no device topology
-    ckpt = ocp.StandardCheckpointer()
-    ckpt.save(os.path.join(directory, "params"), tree, force=True)
-    ckpt.wait_until_finished()
-    with open(os.path.join(directory, "policy.yaml"), "w") as f:
-        yaml.safe_dump(meta, f, sort_keys=False)
-
-
-def load_policy(directory: str, target: Any) -> Any:
-    """Restores a `save_policy` tree into the structure of ``target``."""
-    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
-    ckpt = ocp.StandardCheckpointer()
-    return ckpt.restore(os.path.join(os.path.abspath(directory), "params"), abstract)
-
-
-def restore_portable(path: str) -> Any:
-    """Restores a `StandardCheckpointer` tree onto this host's default device, whatever
-    devices it was saved from (a policy trained on a GPU, evaluated on a CPU): the
-    target is built from the saved shapes and dtypes, so saved shardings are ignored."""
-    ckpt = ocp.StandardCheckpointer()
-    meta = ckpt.metadata(path)
-    tree = getattr(meta, "item_metadata", meta)
-    tree = getattr(tree, "tree", tree)
-    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    is_array = lambda x: hasattr(x, "shape") and hasattr(x, "dtype")
-    abstract = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device),
-                            tree, is_leaf=is_array)
-    return ckpt.restore(path, abstract)

@@ -1,13 +1,14 @@
 """Typed PPO and training configuration: frozen dataclasses whose field docs become ``--help``.
 
-`PPOConfig` holds the algorithm's hyperparameters (the reference values of spec §5 for
+`PPOConfig` holds the algorithm's hyperparameters (the reference's rsl_rl values for
 stand turning are the defaults); `TrainConfig` adds the run: task, variant, budget,
 seeds, output. `Variant` names the three methods of the paper, and `VARIANTS` maps each
 to the two switches of the one algorithm (which networks; whether minibatches are
 augmented with their mirror images).
 
 YAML presets (``configs/*.yaml``) are partial overrides: `from_dict` builds a config from
-nested dicts and rejects unknown keys, naming the allowed ones.
+nested dicts with `symmrl.config.replace_checked`, rejecting unknown keys and wrong
+types, naming the allowed ones.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Annotated, Any, Literal, NamedTuple
 import tyro
 
 from symmrl import compile_cache as _compile_cache
+from symmrl.config import merge_overrides, replace_checked
 
 Variant = Literal["ppo", "aug", "eqic"]
 LRSchedule = Literal["fixed", "adaptive"]
@@ -49,7 +51,7 @@ def variant_spec(variant: str) -> VariantSpec:
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    """PPO hyperparameters (defaults: the reference stand-turning values, spec §5)."""
+    """PPO hyperparameters (defaults: the reference's stand-turning values, SymmLoco)."""
 
     num_envs: int = 8192
     """Parallel environments per seed."""
@@ -148,10 +150,6 @@ class PPOConfig:
     def batch_size(self) -> int:
         return self.num_envs * self.num_steps
 
-    @property
-    def minibatch_size(self) -> int:
-        return self.batch_size // self.num_minibatches
-
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
@@ -232,34 +230,24 @@ def _check_choice(name: str, value: Any, literal: Any) -> None:
 
 
 def from_dict(cls: type, data: dict[str, Any], base: Any = None, where: str = "config") -> Any:
-    """Builds ``cls`` from a (nested, partial) dict on top of ``base`` (default: defaults).
+    """Builds ``cls`` from a (nested, partial) dict on top of ``base`` (default: defaults),
+    with `symmrl.config.replace_checked` (the one override mechanism); ``env`` (task
+    overrides, checked when the task is built) is merged into the base's.
 
     Raises:
-      ValueError: on an unknown key, naming the allowed ones.
+      ValueError: on an unknown key or a value of the wrong type, naming the allowed ones.
     """
     base = cls() if base is None else base
     if not isinstance(data, dict):
         raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ValueError(
-            f"unknown key(s) {unknown} in {where}; allowed: {', '.join(sorted(fields))}"
-        )
-    changes = {}
-    for k, v in data.items():
-        cur = getattr(base, k)
-        if dataclasses.is_dataclass(cur):
-            changes[k] = from_dict(type(cur), v, cur, f"{where}.{k}")
-        elif k == "env":
-            if not isinstance(v, dict):
-                raise ValueError(f"{where}.env must be a mapping of task overrides")
-            changes[k] = tuple(sorted({**dict(cur), **v}.items()))
-        elif isinstance(cur, tuple) and isinstance(v, list):
-            changes[k] = tuple(v)
-        else:
-            changes[k] = v
-    return dataclasses.replace(base, **changes)
+    data = dict(data)
+    env = data.pop("env", None)
+    out = replace_checked(base, data, where=where)
+    if env is not None:
+        if not isinstance(env, dict):
+            raise ValueError(f"{where}.env must be a mapping of task overrides")
+        out = dataclasses.replace(out, env=merge_overrides(dict(out.env), env))
+    return out
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from symmrl.nets import distribution
+from symmrl.ppo.config import PPOConfig
 
 Policy = Callable[[Any, jax.Array], tuple[jax.Array, jax.Array]]
 Value = Callable[[Any, jax.Array], jax.Array]
@@ -58,17 +59,6 @@ class Batch(NamedTuple):
     weight: jax.Array | None = None
 
 
-class LossCoefs(NamedTuple):
-    """The loss's hyperparameters (a subset of `PPOConfig`)."""
-
-    clip_eps: float = 0.2
-    value_coef: float = 1.0
-    entropy_coef: float = 0.01
-    clip_value_loss: bool = True
-    dual_clip: float | None = 3.0
-    normalize_weights: bool = False
-
-
 LOG_RATIO_MAX = 20.0
 """|log π/π_old| is clamped to this before ``exp`` (its gradient is zero beyond)."""
 
@@ -80,9 +70,10 @@ def gaussian_kl(mean0, log_std0, mean1, log_std1) -> jax.Array:
 
 
 def ppo_loss(
-    params: Any, batch: Batch, policy: Policy, value: Value, coefs: LossCoefs
+    params: Any, batch: Batch, policy: Policy, value: Value, coefs: PPOConfig
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
-    """Clipped-surrogate PPO loss (rsl_rl form) on one minibatch.
+    """Clipped-surrogate PPO loss (rsl_rl form) on one minibatch; ``coefs`` supplies
+    clip_eps, value_coef, entropy_coef, clip_value_loss and dual_clip.
 
     ``loss = surrogate + value_coef * value_loss - entropy_coef * entropy`` with
       surrogate = mean(max(-A·r, -A·clip(r, 1 ± ε))), r = exp(log π − log π_old), and
@@ -139,19 +130,20 @@ def ppo_loss(
 
 
 def augmented_loss(
-    params: Any, batches: Batch, policy: Policy, value: Value, coefs: LossCoefs
+    params: Any, batches: Batch, policy: Policy, value: Value, coefs: PPOConfig
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """The PPO loss averaged over group copies: ``batches`` leaves are ``[|G|, N, ...]``.
 
     With one copy (``|G| = 1``, the identity) and no weights this is exactly `ppo_loss`.
-    With ``coefs.normalize_weights`` the surrogate is self-normalised over all copies,
+    With ``coefs.aug_weight_norm`` and weighted copies (``batches.weight``, set by
+    augmentation) the surrogate is self-normalised over all copies,
     Σ w·term / Σ w instead of Σ w·term / (|G|·N): samples the weights discount then no
     longer shrink the policy gradient next to the entropy bonus and value loss.
     """
     losses, aux = jax.vmap(lambda b: ppo_loss(params, b, policy, value, coefs))(batches)
     aux = jax.tree.map(jnp.mean, aux)
     loss = losses.mean()
-    if coefs.normalize_weights:
+    if coefs.aug_weight_norm and batches.weight is not None:
         surrogate = aux["loss/surrogate"] / aux["loss/weight_mean"]
         loss = loss + surrogate - aux["loss/surrogate"]
         aux = {**aux, "loss/surrogate": surrogate}

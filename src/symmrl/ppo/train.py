@@ -34,13 +34,13 @@ from symmrl.ppo.gae import gae, normalize_advantages
 from symmrl.ppo.losses import (
     Batch,
     GroupArrays,
-    LossCoefs,
     adapt_learning_rate,
     augmented_loss,
     behavior_weight,
     mirror_inputs,
     old_outputs,
 )
+from symmrl.ppo.policy_io import actor_policy
 from symmrl.ppo.rollout import Transition, episode_stats, rollout
 from symmrl.ppo.state import TrainState
 
@@ -73,19 +73,13 @@ class Trainer:
             optax.clip_by_global_norm(cfg.max_grad_global_norm),
             optax.scale_by_adam(eps=cfg.adam_eps),
         )
-        self.coefs = LossCoefs(cfg.clip_eps, cfg.value_coef, cfg.entropy_coef,
-                               cfg.clip_value_loss, cfg.dual_clip,
-                               cfg.aug_weight_norm and self.spec.augment)
 
     # ------------------------------------------------------------------ networks
 
     def policy_fn(self, obs_stats):
-        """``(params, obs) -> (mean, log_std)`` with the actor's normaliser applied."""
-
-        def policy(params, obs):
-            return self.ac.actor_apply(params["actor"], normalize(obs_stats, obs,
-                                                                  self.cfg.obs_clip))
-        return policy
+        """``(params, obs) -> (mean, log_std)`` with the actor's normaliser applied (the
+        saved policy's, `policy_io.actor_policy`)."""
+        return actor_policy(self.ac.actor_apply, obs_stats, self.cfg.obs_clip)
 
     def value_fn(self, critic_stats):
         """``(params, critic_obs) -> value`` with the critic's normaliser applied."""
@@ -102,10 +96,9 @@ class Trainer:
         k_net, k_env, k_run, k_start = jax.random.split(key, 4)
         params = self.ac.init(k_net)
         env_state = self.env.reset(k_env)
-        if self.cfg.random_episode_start and "episode_step" in env_state.info:
+        if self.cfg.random_episode_start:
             # as the reference: the first episodes start part-way, desynchronising truncations
-            steps = jax.random.randint(k_start, (self.cfg.num_envs,), 0, self.env.episode_length)
-            env_state = env_state.replace(info={**env_state.info, "episode_step": steps})
+            env_state = self.env.spread_episode_starts(env_state, k_start)
         return TrainState(
             params=params,
             opt_state=self.tx.init(params),
@@ -163,7 +156,7 @@ class Trainer:
         n_g = mb.obs.shape[0]
         share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))
         batches = mb._replace(advantage=share(mb.advantage), returns=share(mb.returns))
-        return augmented_loss(params, batches, policy, value, self.coefs)
+        return augmented_loss(params, batches, policy, value, self.cfg)
 
     def minibatches(self, groups: Batch, perm: jax.Array) -> Batch:
         """``groups`` shuffled by ``perm [N]`` and split: leaves ``[M, ...]`` (one gather

@@ -1,4 +1,8 @@
-"""Robot models (one module per robot) and locating the MJCF assets (`assets/mjcf`).
+"""Robots as values and locating their MJCF assets (`assets/mjcf`).
+
+`symmrl.envs.robots.base.Robot` is the frozen dataclass; each robot module
+(`symmrl.envs.robots.cyberdog2`) builds one from its named constants. `asset_path` is
+the one function through which every MJCF file is found.
 
 The package is installed editable, so the assets are found by walking up from this
 file; ``SYMMRL_ASSETS`` is deliberately not consulted (no hidden global state).

@@ -1,28 +1,24 @@
-"""Xiaomi CyberDog2: named constants, the reference PD control law and model loading.
+"""Xiaomi CyberDog2: named constants and the robot value `CYBERDOG2`.
 
-Everything a task needs to know about the robot lives here, as named values:
-joint and foot names in qpos order (FL, FR, RL, RR x hip, thigh, calf), default and
-"sit" poses, PD gains, torque limit, timing, and the mirror representation of joint
-quantities. Numbers follow the SymmLoco reference (spec/reference-tasks.md section 1);
-the model itself is ``assets/mjcf/cyberdog2/cyberdog2.xml`` (see its README.md).
+Numbers follow the SymmLoco reference (HybridRobotics/SymmLoco, ``legged_gym/envs/
+cyberdog2/``): joint and foot names in qpos order (FL, FR, RL, RR × hip, thigh,
+calf), default and "sit" poses, PD gains, torque limit, timing, the action delay, DR
+ranges; the model is ``assets/mjcf/cyberdog2/cyberdog2.xml`` (see its README.md).
 
 Actuation: the 12 actuators are MuJoCo ``<position>`` servos with kp = 30, kv = 3 and
-forcerange +-12, so MuJoCo evaluates the reference law `pd_torque` itself at every
-physics substep with ``data.ctrl = joint_targets(action)``; ``actuator_force`` is that
-torque. Why not ``<motor>`` + an explicit torque: the light calves make an explicit
-``-Kd qdot`` unstable at dt = 5 ms (Kd dt / I_eff = 12.6 > 2 at the knee); the
-``implicitfast`` integrator treats the kv term implicitly and is stable. Per-joint gain
-factors (kp_f, kd_f) are applied to the model with `set_pd_gains`.
+forcerange ±12, so MuJoCo evaluates the reference law (`Robot.pd_torque`) itself at
+every physics substep with ``data.ctrl = joint_targets(action)``. Why not ``<motor>`` +
+an explicit torque: the light calves make an explicit ``−Kd q̇`` unstable at dt = 5 ms
+(Kd dt / I_eff = 12.6 > 2 at the knee); the ``implicitfast`` integrator treats the kv
+term implicitly and is stable.
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-import mujoco
 import numpy as np
 
-from symmrl.envs.robots import asset_path
-from symmrl.symmetry import quadruped_joints
+from symmrl.envs.robots.base import ActionDelay, DRConfig, Robot
+from symmrl.symmetry import SignedPerm, quadruped_joints, quadruped_legs
 
 LEGS = ("FL", "FR", "RL", "RR")
 """Leg order used for every per-leg and per-joint array (qpos[7:19], qvel[6:18])."""
@@ -38,7 +34,6 @@ TRUNK_BODY = "trunk"
 BASE_GEOMS = ("trunk", "head", "head_top")
 """Collision geoms on the trunk body (the reference's base incl. the collapsed head)."""
 IMU_SITE = "imu"
-ROOT_JOINT = "root"
 NUM_JOINTS = 12
 
 JOINT_REP = quadruped_joints()
@@ -73,92 +68,50 @@ JOINT_LOWER = np.array([-HIP_LIMIT, THIGH_RANGE_FRONT[0], CALF_RANGE[0]] * 2
 JOINT_UPPER = np.array([HIP_LIMIT, THIGH_RANGE_FRONT[1], CALF_RANGE[1]] * 2
                        + [HIP_LIMIT, THIGH_RANGE_REAR[1], CALF_RANGE[1]] * 2)
 
-ROBOT_FRICTION_RANGE = (1.0, 3.0)
 FLOOR_FRICTION = 0.2
+DR = DRConfig(
+    friction=(1.0, 3.0), restitution=(0.0, 0.4), base_mass=(-0.5, 0.5), com_xz=(-0.01, 0.01),
+    hip_mass=(0.0, 0.1), thigh_mass=(-0.05, 0.05), calf_mass=(-0.05, 0.05),
+    foot_mass=(-0.01, 0.01), joint_damping=(0.02, 0.06), joint_friction=(0.03, 0.08),
+    kp_factor=(0.8, 1.2), kd_factor=(0.8, 1.2), floor_friction=FLOOR_FRICTION,
+)
+"""The reference's domain randomization, shared by the stand_turn, slope and door tasks."""
+
+CONTACT_BODIES = (TRUNK_BODY,) + tuple(
+    f"{leg}_{k}" for leg in LEGS for k in ("thigh", "calf", "foot"))
+"""Bodies with contact forces: trunk, FL_thigh, FL_calf, FL_foot, FR_thigh, ... RR_foot."""
+SUPPORT_BODIES = FOOT_NAMES + ("RL_calf", "RR_calf")
+"""Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``:
+the feet and the rear knees, what a standing or turning robot rests on."""
+
+PHYSICS = {
+    # the MJCF's <option> (Newton, 2 iterations), every robot-floor contact solved, no
+    # rotor inertia: the reference's physics as far as MuJoCo can follow PhysX
+    "reference": {"solver_contacts": "all"},
+    # 2.4x the reference's speed on an H100 (docs/deviations.md §27). The rotor inertia
+    # changes the dynamics: policies trained here fall far more often in "reference"
+    "fast": {"solver": "CG", "solver_iterations": 1, "armature": 0.005,
+             "solver_contacts": "support"},
+}
+"""Physics profiles: defaults for the solver fields of a task config left at None."""
 
 SCENES = ("flat",)
 """Scene files ``assets/mjcf/cyberdog2/scene_<name>.xml``."""
 
-
-def joint_targets(action: jnp.ndarray) -> jnp.ndarray:
-    """PD targets from a policy action: ``q0 + 0.25 a``. Shapes ``[..., 12]``."""
-    return jnp.asarray(DEFAULT_ANGLES) + ACTION_SCALE * action
-
-
-def action_for_targets(q: jnp.ndarray) -> jnp.ndarray:
-    """The action whose PD targets are ``q``: ``(q − q0)/0.25``, the inverse of `joint_targets`."""
-    return (q - jnp.asarray(DEFAULT_ANGLES)) / ACTION_SCALE
-
-
-def pd_torque(
-    target: jnp.ndarray,
-    q: jnp.ndarray,
-    qd: jnp.ndarray,
-    kp_factor: jnp.ndarray | float = 1.0,
-    kd_factor: jnp.ndarray | float = 1.0,
-) -> jnp.ndarray:
-    """The reference joint torque, recomputed every physics substep.
-
-    ``tau = clip(Kp kp_f (target - q) - Kd kd_f qd, +-12)``.
-
-    Args:
-      target: ``[..., 12]`` joint targets (see `joint_targets`).
-      q, qd: ``[..., 12]`` joint angles and velocities (qpos[7:19], qvel[6:18]).
-      kp_factor, kd_factor: per-joint gain factors (``[12]`` or scalar); domain
-        randomization samples them in U(0.8, 1.2).
-
-    Returns:
-      ``[..., 12]`` torques; equal to ``data.actuator_force`` when ``data.ctrl = target``
-      and the actuator gains are set with `set_pd_gains(model, kp_factor, kd_factor)`.
-    """
-    tau = KP * kp_factor * (target - q) - KD * kd_factor * qd
-    return jnp.clip(tau, -TORQUE_LIMIT, TORQUE_LIMIT)
-
-
-def physx_friction(mu_robot, mu_floor=FLOOR_FRICTION):
-    """PhysX's default combine mode (average) of two friction coefficients.
-
-    MuJoCo uses the higher-priority geom's friction; the floor has priority 1, so a task
-    reproduces PhysX by writing this value into the floor's ``geom_friction[:, 0]``.
-    """
-    return 0.5 * (mu_robot + mu_floor)
-
-
-def scene_path(scene: str = "flat") -> str:
-    """Absolute path of ``scene_<scene>.xml``; raises ValueError on an unknown name."""
-    if scene not in SCENES:
-        raise ValueError(f"unknown cyberdog2 scene {scene!r}; choose one of: {', '.join(SCENES)}")
-    return str(asset_path("cyberdog2", f"scene_{scene}.xml"))
-
-
-def load_model(scene: str = "flat") -> mujoco.MjModel:
-    """Compile the CyberDog2 scene ``scene`` (e.g. ``"flat"``) into an ``mujoco.MjModel``."""
-    return mujoco.MjModel.from_xml_path(scene_path(scene))
-
-
-def joint_qpos_adr(model: mujoco.MjModel) -> np.ndarray:
-    """``[12]`` qpos addresses of the actuated joints, looked up by name."""
-    return np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
-
-
-def joint_dof_adr(model: mujoco.MjModel) -> np.ndarray:
-    """``[12]`` qvel addresses of the actuated joints, looked up by name."""
-    return np.array([model.jnt_dofadr[model.joint(n).id] for n in JOINT_NAMES])
-
-
-def set_pd_gains(model, kp_factor=1.0, kd_factor=1.0):
-    """Return ``model`` (``mjx.Model``) with the servo gains ``Kp kp_f`` and ``Kd kd_f``.
-
-    Pure and jit/vmap-friendly (it only replaces two arrays). Assumes the 12 actuators are
-    the model's only ones, in `ACTUATOR_NAMES` order (true for every CyberDog2 scene).
-
-    Args:
-      model: an ``mjx.Model`` (anything with ``actuator_gainprm``/``actuator_biasprm``
-        and ``.replace``).
-      kp_factor, kd_factor: ``[12]`` or scalar per-joint factors.
-    """
-    kp = KP * jnp.broadcast_to(jnp.asarray(kp_factor, float), (NUM_JOINTS,))
-    kd = KD * jnp.broadcast_to(jnp.asarray(kd_factor, float), (NUM_JOINTS,))
-    gain = jnp.asarray(model.actuator_gainprm).at[:, 0].set(kp)
-    bias = jnp.asarray(model.actuator_biasprm).at[:, 1].set(-kp).at[:, 2].set(-kd)
-    return model.replace(actuator_gainprm=gain, actuator_biasprm=bias)
+CYBERDOG2 = Robot(
+    name="cyberdog2", scenes=SCENES, legs=LEGS, joint_names=JOINT_NAMES,
+    actuator_names=ACTUATOR_NAMES, trunk_body=TRUNK_BODY, foot_bodies=FOOT_NAMES,
+    link_bodies=(HIP_NAMES, THIGH_NAMES, CALF_NAMES, FOOT_NAMES),
+    contact_bodies=CONTACT_BODIES, support_bodies=SUPPORT_BODIES,
+    body_aliases={"base": TRUNK_BODY},
+    default_pose=tuple(DEFAULT_ANGLES.tolist()), poses={"sit": tuple(SIT_ANGLES.tolist())},
+    action_scale=ACTION_SCALE, kp=KP, kd=KD, torque_limit=TORQUE_LIMIT,
+    joint_lower=tuple(JOINT_LOWER.tolist()), joint_upper=tuple(JOINT_UPPER.tolist()),
+    foot_radius=FOOT_RADIUS,
+    sim_dt=SIM_DT, n_substeps=N_SUBSTEPS, delay=ActionDelay(depth=7, lag_swing=6, lag_stance=1),
+    joint_rep=JOINT_REP, leg_rep=quadruped_legs(1),
+    root_qpos_rep=SignedPerm(range(7), [1, -1, 1, 1, -1, 1, -1]),
+    root_qvel_rep=SignedPerm(range(6), [1, -1, 1, -1, 1, -1]),
+    dr=DR, physics=PHYSICS,
+)
+"""CyberDog2 as a value: what `symmrl.envs.legged.LeggedEnv` builds an env from."""

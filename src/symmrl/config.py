@@ -1,21 +1,33 @@
-"""Typed task configs: checked overrides of frozen dataclasses.
+"""Typed configs: checked overrides of frozen dataclasses, and their field docs.
 
-A task config is a frozen dataclass whose field defaults are the reference values.
-`replace_checked` applies overrides (from ``make(**overrides)`` or a YAML ``env:``
-section) and refuses unknown keys and values of the wrong type, naming the bad key and
-the allowed ones. Nested dataclass fields accept a dict of overrides; YAML lists are
-accepted for tuple fields; ints are accepted for float fields.
+Every config in symmrl (`PPOConfig`, `TrainConfig`, each task's config) is a frozen
+dataclass whose defaults are the reference values and whose fields are documented by
+an attribute docstring (the string literal after the field). One mechanism applies
+overrides to all of them, from YAML presets, ``make(**overrides)`` and the command
+line's ``--env KEY=VALUE``:
+
+* `replace_checked` refuses unknown keys and values of the wrong type, naming the bad
+  key and the allowed ones. Nested dataclass fields take a dict of overrides; YAML lists
+  are accepted for tuple fields; ints for float fields.
+* `merge_overrides` merges nested override dicts (a later ``reward_scales.upright``
+  keeps the earlier ``reward_scales.collision``).
+* `field_docs` reads the attribute docstrings (tyro shows the same strings in
+  ``--help``); `describe` formats a config's fields, defaults and docs for ``--help``.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
+import textwrap
 import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "field_docs", "replace_checked"]
+__all__ = ["ConfigError", "describe", "field_docs", "merge_overrides", "replace_checked"]
 
 C = TypeVar("C")
 
@@ -30,7 +42,7 @@ def replace_checked(cfg: C, overrides: Mapping[str, Any] | None = None, *, where
     Args:
       cfg: a frozen dataclass instance.
       overrides: field name → new value; a nested dataclass field takes a dict.
-      where: a prefix for error messages (e.g. ``"task 'toy'"``).
+      where: a prefix for error messages (e.g. ``"task 'probe'"``).
 
     Raises:
       ConfigError: on an unknown key (the message lists the valid keys) or a value whose
@@ -40,6 +52,9 @@ def replace_checked(cfg: C, overrides: Mapping[str, Any] | None = None, *, where
         raise TypeError(f"expected a dataclass instance, got {type(cfg).__name__}")
     if not overrides:
         return cfg
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"{where or type(cfg).__name__} must be a mapping of overrides, "
+                          f"got {overrides!r}")
     fields = {f.name: f for f in dataclasses.fields(cfg)}
     hints = typing.get_type_hints(type(cfg))
     prefix = f"{where}: " if where else ""
@@ -60,9 +75,66 @@ def replace_checked(cfg: C, overrides: Mapping[str, Any] | None = None, *, where
     return dataclasses.replace(cfg, **changes)
 
 
+def merge_overrides(*layers: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Later layers win key by key; nested mappings are merged, not replaced."""
+    out: dict[str, Any] = {}
+    for layer in layers:
+        for k, v in (layer or {}).items():
+            if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+                out[k] = merge_overrides(out[k], v)
+            else:
+                out[k] = dict(v) if isinstance(v, Mapping) else v
+    return out
+
+
 def field_docs(cls: type) -> dict[str, str]:
-    """The ``metadata["doc"]`` of each field (empty string when absent), for ``--help``."""
-    return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
+    """The attribute docstring of each field of dataclass ``cls`` ("" when absent).
+
+    A field declared again in a subclass takes the subclass's docstring, if it has one.
+    """
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if dataclasses.is_dataclass(klass):
+            docs.update({k: v for k, v in _attribute_docstrings(klass).items() if v})
+    return {f.name: docs.get(f.name, "") for f in dataclasses.fields(cls)}
+
+
+def describe(cfg: Any, prefix: str = "") -> list[str]:
+    """``--help`` lines for a config instance: ``key (type, default): doc``, one per field
+    (nested dataclasses as ``key.sub``)."""
+    lines = []
+    hints = typing.get_type_hints(type(cfg))
+    docs = field_docs(type(cfg))
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            lines.extend(describe(value, f"{prefix}{f.name}."))
+            continue
+        lines.append(f"{prefix}{f.name} ({_fmt(hints.get(f.name, Any))}, default "
+                     f"{_plain(value)}): {docs[f.name]}")
+    return lines
+
+
+@functools.cache
+def _attribute_docstrings(cls: type) -> dict[str, str]:
+    """``{field: docstring}`` from the class body's source (a string literal right
+    after an annotated assignment)."""
+    try:
+        source = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):  # no source (built at run time)
+        return {}
+    body = ast.parse(source).body[0].body
+    out = {}
+    for stmt, nxt in zip(body, body[1:], strict=False):
+        if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                and isinstance(nxt.value.value, str)):
+            out[stmt.target.id] = " ".join(inspect.cleandoc(nxt.value.value).split())
+    return out
+
+
+def _plain(v: Any) -> Any:
+    return list(v) if isinstance(v, tuple) else v
 
 
 def _coerce(value: Any, tp: Any, name: str) -> Any:
@@ -72,12 +144,11 @@ def _coerce(value: Any, tp: Any, name: str) -> Any:
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
-        errors = []
         for a in args:
             try:
                 return _coerce(value, a, name)
-            except ConfigError as e:
-                errors.append(str(e))
+            except ConfigError:
+                pass
         raise ConfigError(f"{name} must be {_fmt(tp)}; got {value!r} ({type(value).__name__})")
     if origin is typing.Literal:
         if value in args and not (isinstance(value, bool) and not any(a is value for a in args)):

@@ -1,0 +1,80 @@
+"""What the commands (``symmrl.train``, ``symmrl.eval``, ``symmrl.view``) share.
+
+Task names and their settings' ``--help`` text, ``--env KEY=VALUE`` task overrides
+(`parse_overrides`; the values go through the one checked config mechanism,
+`symmrl.config.replace_checked`, when the task is built), and the way a command reports
+a bad setting (`call`: ``error: ...`` on stderr, exit code 2). No command imports
+another.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import yaml
+
+__all__ = ["call", "check_task", "parse_overrides", "task_help", "task_names"]
+
+
+def task_names() -> tuple[str, ...]:
+    from symmrl.envs import names
+
+    return names()
+
+
+def check_task(task: str) -> None:
+    """Raises ValueError naming the registered tasks if ``task`` is not one."""
+    tasks = task_names()
+    if task not in tasks:
+        raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
+
+
+def task_help(task: str) -> str:
+    """The ``--env`` keys of ``task`` with types, defaults and docs ('' if unavailable)."""
+    from symmrl.config import describe
+    from symmrl.envs import spec
+
+    try:
+        cfg = spec(task).config_cls()
+    except (KeyError, NotImplementedError):
+        return ""
+    lines = describe(cfg)
+    return (f"task settings of {task} (--env KEY=VALUE; nested: KEY.SUB=VALUE):\n"
+            + "\n".join(f"  {line}" for line in lines))
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` to a dict, each value parsed as YAML (``1`` int, ``a`` str);
+    a dotted key nests (``reward_scales.upright=2`` → ``{"reward_scales": {"upright": 2}}``).
+
+    Raises:
+      ValueError: on an item without ``=``.
+    """
+    from symmrl.config import merge_overrides
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"an override must be KEY=VALUE, got {item!r}")
+        nested: Any = yaml.safe_load(value)
+        for part in reversed(key.split(".")):
+            nested = {part: nested}
+        out = merge_overrides(out, nested)
+    return out
+
+
+def call(fn: Callable[..., Any], *args: Any) -> tuple[Any, int | None]:
+    """``(fn(*args), None)``, or ``(None, exit code)`` when it fails on a setting: tyro's
+    ``--help`` or parse errors (its code), a ValueError / KeyError / NotImplementedError
+    (``error: ...`` printed to stderr, code 2)."""
+    try:
+        return fn(*args), None
+    except SystemExit as e:
+        return None, int(e.code or 0)
+    except (ValueError, KeyError, NotImplementedError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"error: {msg}", file=sys.stderr)
+        return None, 2

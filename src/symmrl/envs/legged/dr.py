@@ -1,0 +1,141 @@
+"""Domain randomization: per-env parameters (sampled into ``info``) and the model of
+one env (written with `with_params`: "vmap over the model").
+
+Per env "at creation" (``info["dr"]``, kept across auto-resets): robot friction,
+restitution, trunk mass and COM, link masses, joint damping and friction; at every
+reset (``info["motor"]``): the PD gain factors. The ranges are a `DRConfig` (the
+robot's by default, `Robot.dr`); the scheme is the reference's (SymmLoco, legged_gym's
+``_process_rigid_shape_props`` / ``_process_rigid_body_props`` / ``_process_dof_props``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from symmrl.envs.base import with_params
+from symmrl.envs.info_spec import InfoSpec, InfoTerm
+from symmrl.envs.legged.ids import RobotIds
+from symmrl.envs.robots.base import DRConfig, Robot
+from symmrl.symmetry import polar_vector
+
+_LINKS = ("hip_mass", "thigh_mass", "calf_mass", "foot_mass")
+_DR_RANGE = {"com_x": "com_xz", "com_z": "com_xz", "damping": "joint_damping",
+             "frictionloss": "joint_friction"}
+
+
+def _layout(n_joints: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The order of one env's uniforms: scalars, then the per-joint values."""
+    return (("friction", ()), ("restitution", ()), ("base_mass", ()), ("com_x", ()),
+            ("com_z", ()), *((k, ()) for k in _LINKS), ("damping", (n_joints,)),
+            ("frictionloss", (n_joints,)))
+
+
+def default_float() -> np.dtype:
+    """JAX's default float dtype now (float32; float64 under x64), for strong-typed
+    constants: a weak-typed leaf that a step makes strong recompiles the step."""
+    return jax.dtypes.canonicalize_dtype(jnp.float64)
+
+
+def dr_info_spec(robot: Robot) -> InfoSpec:
+    """The mirror on `sample_dr`'s dict: per-joint values swap legs; the COM is a point."""
+    joints = robot.joint_perm_rep
+    return InfoSpec((
+        InfoTerm("friction", None, "robot friction μ"),
+        InfoTerm("restitution", None, "restitution (observed only)"),
+        InfoTerm("base_mass", None, "trunk mass offset, kg"),
+        InfoTerm("com", polar_vector(), "[3] trunk COM offset, m (y = 0)"),
+        InfoTerm("link_mass", None, "[4] hip, thigh, calf, foot mass offsets, kg"),
+        InfoTerm("damping", joints, "[J] joint damping"),
+        InfoTerm("frictionloss", joints, "[J] joint friction"),
+    ))
+
+
+def sample_dr(key: jax.Array, cfg: DRConfig, n_joints: int,
+              randomize: bool) -> dict[str, jax.Array]:
+    """Per-env "at creation" parameters; range midpoints when ``randomize`` is False.
+
+    Returns a dict: friction [], restitution [], base_mass [] (kg offset), com [3] (m,
+    y = 0), link_mass [4] (hip, thigh, calf, foot offsets, shared by legs), damping [J],
+    frictionloss [J]. One uniform draw for all of them.
+    """
+    layout = _layout(n_joints)
+    n = sum(int(np.prod(shape)) for _, shape in layout)
+    u = (jax.random.uniform(key, (n,)) if randomize  # strong dtype, as uniform's (x64 too)
+         else jnp.full((n,), 0.5, default_float()))
+    out, i = {}, 0
+    for name, shape in layout:
+        k = int(np.prod(shape))
+        lo, hi = getattr(cfg, _DR_RANGE.get(name, name))
+        out[name] = (lo + (hi - lo) * u[i:i + k]).reshape(shape)
+        i += k
+    com = jnp.stack([out.pop("com_x"), jnp.zeros_like(out["friction"]), out.pop("com_z")])
+    link = jnp.stack([out.pop(k) for k in _LINKS])
+    return {**out, "com": com, "link_mass": link}
+
+
+def motor_info_spec(robot: Robot) -> InfoSpec:
+    joints = robot.joint_perm_rep
+    return InfoSpec((InfoTerm("kp_f", joints, "[J] Kp factors"),
+                     InfoTerm("kd_f", joints, "[J] Kd factors")))
+
+
+def motor_from_uniform(u: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
+    """PD gain factors ``kp_f``, ``kd_f`` ``[J]`` from ``u[2J]`` ~ U(0, 1) (ones when
+    ``randomize`` is False); a task draws them with its other reset uniforms."""
+    n = u.shape[0] // 2
+    if not randomize:
+        return {"kp_f": jnp.ones(n, u.dtype), "kd_f": jnp.ones(n, u.dtype)}
+    (a, b), (c, d) = cfg.kp_factor, cfg.kd_factor
+    return {"kp_f": a + (b - a) * u[:n], "kd_f": c + (d - c) * u[n:2 * n]}
+
+
+def physx_friction(mu_robot, mu_floor):
+    """PhysX's default combine mode (average) of two friction coefficients.
+
+    MuJoCo uses the higher-priority geom's friction; the floor has priority 1, so a task
+    reproduces PhysX by writing this value into the floor's ``geom_friction[:, 0]``.
+    """
+    return 0.5 * (mu_robot + mu_floor)
+
+
+def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -> mjx.Model:
+    """The model of one env: DR parameters written into the randomized fields.
+
+    Friction: MuJoCo takes the higher-priority geom's friction (the floor, priority 1),
+    so the floor gets PhysX's average ``(μ_robot + μ_floor)/2``. Link masses: offsets
+    added, inertia scaled by the mass ratio. Restitution has no MuJoCo counterpart and
+    only enters the critic observation (docs/deviations.md). Written with static masks
+    and index maps (elementwise ops that fuse) rather than scatters.
+    """
+    nbody = model.body_mass.shape[0]
+    # body → which offset it gets: 0 none, 1 base, 2..5 hip, thigh, calf, foot
+    which = np.zeros(nbody, np.int32)
+    which[ids.trunk] = 1
+    for k in range(4):
+        which[ids.links[k]] = 2 + k
+    offsets = jnp.concatenate([jnp.zeros(1, dr["link_mass"].dtype), dr["base_mass"][None],
+                               dr["link_mass"]])
+    mass0 = model.body_mass
+    mass = mass0 + offsets[which]
+    ratio = jnp.where(jnp.asarray(which > 0), mass / jnp.where(mass0 > 0, mass0, 1.0), 1.0)
+    trunk = np.zeros((nbody, 1), bool)
+    trunk[ids.trunk] = True
+    floor = np.zeros(model.geom_friction.shape, bool)
+    floor[ids.floor, 0] = True
+    dof = np.zeros(model.dof_damping.shape[0], bool)
+    dof[ids.dadr] = True
+    dof_idx = np.zeros(model.dof_damping.shape[0], np.int32)
+    dof_idx[ids.dadr] = np.arange(len(ids.dadr))
+    return with_params(model, {
+        "body_mass": mass,
+        "body_inertia": model.body_inertia * ratio[:, None],
+        "body_ipos": model.body_ipos + jnp.where(trunk, dr["com"][None], 0.0),
+        "geom_friction": jnp.where(floor, physx_friction(dr["friction"], floor_friction),
+                                   model.geom_friction),
+        "dof_damping": jnp.where(dof, dr["damping"][dof_idx], model.dof_damping),
+        "dof_frictionloss": jnp.where(dof, dr["frictionloss"][dof_idx],
+                                      model.dof_frictionloss),
+    })

@@ -1,0 +1,276 @@
+"""`LeggedEnv`: a robot in an MJX scene, with the machinery every legged task shares.
+
+Built from a `Robot` value, a scene name and a `LeggedConfig`, it owns: the model
+(the robot's physics profile and solver fields, nominal DR, geometric contacts), the
+reset of the physics state, DR (`model`), the delayed PD loop (`simulate`), contact
+forces (`contacts`), feet kinematics (`feet`), pushes (`push`), `carry_over` of the
+physics state across auto-resets, and a generic `mirror_state` driven by the robot's
+representations and the task's `InfoSpec`. A task subclasses it and adds commands,
+observations, rewards, terminations and curricula (`symmrl.envs.stand_turn`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from symmrl.envs.base import Env, State
+from symmrl.envs.info_spec import InfoSpec, InfoTerm
+from symmrl.envs.legged.config import LeggedConfig
+from symmrl.envs.legged.contacts import (
+    GEOMETRIC_FORCE,
+    contact_forces,
+    floor_distance,
+    geometric_contacts,
+)
+from symmrl.envs.legged.control import delay_info_spec, init_delay, physics_step, push
+from symmrl.envs.legged.dr import (
+    apply_dr,
+    dr_info_spec,
+    motor_from_uniform,
+    motor_info_spec,
+    sample_dr,
+)
+from symmrl.envs.legged.geometry import heading
+from symmrl.envs.legged.ids import robot_ids, tracked_index
+from symmrl.envs.robots.base import Robot
+
+ACTION_CLIP = 100.0
+"""Actions are clipped to ±this (the reference's ``clip_actions``: effectively none)."""
+RESET_NOISE = 0.1
+"""At reset: joints U(pose ± this) rad, every velocity U(± this) (the reference's)."""
+DATA_INPUTS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state",
+               "ctrl", "qfrc_applied", "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat",
+               "userdata")
+"""``mjx.Data`` fields that ``mjx.step`` reads (state, controls, inputs); the rest it
+recomputes from these before use."""
+
+
+class Simulated(NamedTuple):
+    """One policy step of physics (`LeggedEnv.simulate`)."""
+
+    action: jax.Array
+    """``[J]`` the clipped action"""
+    q_pre: jax.Array
+    """``[J]`` joint angles before the step"""
+    model: mjx.Model
+    """this env's (randomized) model"""
+    data: mjx.Data
+    info: dict
+    """the machinery's new info entries: delay, feet_z"""
+    tau: jax.Array
+    """``[J]`` the last substep's torques"""
+    pos_power: jax.Array
+    """Σ_substeps Σ_joints relu(τ·q̇)"""
+
+
+class Kinematics(NamedTuple):
+    """What rewards and terminations read from a step's physics (`LeggedEnv.kinematics`)."""
+
+    quat: jax.Array
+    """[4] base orientation, wxyz"""
+    q: jax.Array
+    """[J] joint angles"""
+    qd: jax.Array
+    """[J] joint velocities"""
+    heading: jax.Array
+    force: jax.Array
+    """[T, 3] world-frame contact force on each contact body"""
+    fnorm: jax.Array
+    """[T] its norm (geometric contacts count as GEOMETRIC_FORCE)"""
+    feet: jax.Array
+    """[L, 3] foot positions (at the start of the last substep)"""
+    foot_v: jax.Array
+    """[L, 3] foot linear velocities"""
+    foot_w: jax.Array
+    """[L, 3] foot angular velocities"""
+
+
+class LeggedEnv(Env):
+    """A robot in an MJX scene (pure, unbatched); tasks subclass it.
+
+    Attributes:
+      robot, config, randomize: as built.
+      ids: the model's ids (`symmrl.envs.legged.ids.RobotIds`).
+      mj_model, mjx_model: the model with the physics settings applied.
+      dt: the policy period, s.
+      legged_info: the `InfoSpec` of the machinery's info entries (dr, motor, delay,
+        feet_z); a task's ``info_spec`` adds its own to it.
+    """
+
+    info_spec: InfoSpec
+    """Every info entry of the task's reset dict, with its mirror (set by the task)."""
+
+    def __init__(self, robot: Robot, scene: str, config: LeggedConfig, *,
+                 randomize: bool = True):
+        self.robot, self.config, self.randomize = robot, config, randomize
+        mj = robot.load_model(scene)
+        ids = self.ids = robot_ids(mj, robot)
+        nominal = jax.tree.map(np.asarray, sample_dr(jax.random.PRNGKey(0), config.dr,
+                                                     robot.num_joints, False))
+        # MJX decides statically which dofs get frictionloss rows: make them all nonzero.
+        mj.dof_frictionloss[ids.dadr] = nominal["frictionloss"]
+        mj.dof_damping[ids.dadr] = nominal["damping"]
+        self._geo_geoms = self._geo_rows = None
+        phys = config.solver_settings(robot.physics)
+        if phys["solver_contacts"] == "support":
+            self._geo_geoms, self._geo_rows = geometric_contacts(mj, ids, robot.support_bodies)
+            mj.geom_conaffinity[self._geo_geoms] = 0
+        if phys["armature"] is not None:
+            mj.dof_armature[ids.dadr] = phys["armature"]
+        if phys["solver_iterations"] is not None:
+            mj.opt.iterations = phys["solver_iterations"]
+        if phys["ls_iterations"] is not None:
+            mj.opt.ls_iterations = phys["ls_iterations"]
+        if phys["solver"] is not None:
+            mj.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{phys['solver'].upper()}")
+        self.mj_model = mj
+        self.mjx_model = mjx.put_model(mj)
+        self._nominal_model = apply_dr(self.mjx_model, ids, nominal, config.dr.floor_friction)
+        self._data0 = mjx.make_data(self.mjx_model)
+        self.dt = robot.ctrl_dt
+        self._push = randomize and config.push
+        self.legged_info = InfoSpec((
+            InfoTerm("dr", dr_info_spec(robot), "per-env DR parameters (kept across resets)"),
+            InfoTerm("motor", motor_info_spec(robot), "PD gain factors (drawn every reset)"),
+            InfoTerm("delay", delay_info_spec(robot), "the action delay's state"),
+            InfoTerm("feet_z", robot.leg_rep, "[L] foot heights before the next substep"),
+        ))
+
+    action_size = property(lambda self: self.robot.num_joints)
+
+    def model(self, info: dict) -> mjx.Model:
+        """This env's model: DR parameters written in (the nominal model when off)."""
+        if not self.randomize:
+            return self._nominal_model
+        return apply_dr(self.mjx_model, self.ids, info["dr"], self.config.dr.floor_friction)
+
+    def tracked_index(self, names) -> np.ndarray:
+        """Rows of the `contacts` arrays for body names (or aliases such as ``"base"``)."""
+        return tracked_index(self.robot, names)
+
+    # ------------------------------------------------------------------ reset
+    @property
+    def reset_uniforms(self) -> int:
+        """U(0, 1) draws `reset_state` consumes: joints, velocities, gain factors."""
+        return self.robot.num_joints + self.mj_model.nv + 2 * self.robot.num_joints
+
+    def reset_state(self, k_dr: jax.Array, u: jax.Array, pose, base_z: float):
+        """The physics state and the machinery's info at an episode start.
+
+        Args:
+          k_dr: key of the DR parameters (`sample_dr`; midpoints without randomize).
+          u: ``[n]`` U(0, 1) draws, ``n >= reset_uniforms``: joints U(pose ± 0.1), all
+            velocities U(±0.1), gain factors; the rest is returned for the task.
+          pose: ``[J]`` joint angles; base_z: the base height, upright.
+
+        Returns:
+          ``(data, info, rest)``: ``data`` the cached `mjx.make_data` template with qpos,
+          qvel replaced (no `mjx.forward`: reset stays cheap), ``info`` the `legged_info`
+          entries, ``rest`` the unused draws.
+        """
+        nj, nv = self.robot.num_joints, self.mj_model.nv
+        u_q, u_qd, u_motor, rest = jnp.split(u, np.cumsum([nj, nv, 2 * nj]))
+        q = jnp.asarray(pose) + RESET_NOISE * (2.0 * u_q - 1.0)
+        qpos0 = np.zeros(self.mj_model.nq)
+        qpos0[2], qpos0[3] = base_z, 1.0
+        qpos = jnp.asarray(qpos0).at[self.ids.qadr].set(q)
+        qvel = RESET_NOISE * (2.0 * u_qd - 1.0)
+        info = {"dr": sample_dr(k_dr, self.config.dr, nj, self.randomize),
+                "motor": motor_from_uniform(u_motor, self.config.dr, self.randomize),
+                "delay": init_delay(self.robot, q), "feet_z": jnp.zeros(len(self.robot.legs))}
+        return self._data0.replace(qpos=qpos, qvel=qvel), info, rest
+
+    def carry_over(self, old: State, new: State) -> State:
+        """Keeps persistent info (`Env.persistent_info`) and the finished state's derived
+        physics fields.
+
+        The fresh state takes the reset's *input* fields of ``data`` (`DATA_INPUTS`:
+        qpos, qvel, qacc_warmstart, ctrl, time, ...) and keeps the finished state's
+        derived fields (xpos, efc_*, contacts, ...). ``mjx.step`` recomputes every
+        derived field before reading it, so the dynamics are those of the pure reset;
+        but auto-reset's ``where`` over ``data`` then reduces to the input fields (XLA
+        folds ``select(p, x, x)``), instead of ~80 arrays per env.
+        """
+        data = old.data.replace(**{k: getattr(new.data, k) for k in DATA_INPUTS})
+        return super().carry_over(old, new.replace(data=data))
+
+    # ------------------------------------------------------------------ step
+    def simulate(self, state: State, action: jax.Array) -> Simulated:
+        """The physics of one policy step: the delayed PD loop on this env's model."""
+        info = state.info
+        a = jnp.clip(action, -ACTION_CLIP, ACTION_CLIP)
+        q_pre = state.data.qpos[self.ids.qadr]
+        model = self.model(info)
+        data, delay, feet_z, aux = physics_step(self.robot, model, state.data, a,
+                                                info["delay"], info["motor"], info["feet_z"],
+                                                self.ids)
+        return Simulated(a, q_pre, model, data, {"delay": delay, "feet_z": feet_z},
+                         aux["tau"], aux["pos_power"])
+
+    def contacts(self, model: mjx.Model, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
+        """``(force [T, 3], |force| [T])`` on each of the robot's contact bodies (last
+        substep); a geometric floor contact counts as `GEOMETRIC_FORCE` in the norm."""
+        force = contact_forces(model, data, self.ids)
+        fnorm = jnp.linalg.norm(force, axis=-1)
+        if self._geo_geoms is not None:
+            dist = floor_distance(self.mj_model, self._geo_geoms, data.geom_xpos,
+                                  data.geom_xmat)
+            hit = jnp.where(dist < 0, GEOMETRIC_FORCE, 0.0).astype(fnorm.dtype)
+            fnorm = fnorm.at[self._geo_rows].max(hit)
+        return force, fnorm
+
+    def feet(self, data: mjx.Data) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """``(position, linear velocity, angular velocity)`` of each foot, ``[L, 3]``
+        each, world frame (positions at the start of the last substep)."""
+        ids = self.ids
+        feet = data.xpos[ids.feet]
+        cvel = data.cvel[ids.feet]
+        off = feet - data.subtree_com[ids.trunk]
+        return feet, cvel[:, 3:] - jnp.cross(off, cvel[:, :3]), cvel[:, :3]
+
+    def kinematics(self, sim: Simulated) -> Kinematics:
+        """The base, joints, contacts and feet after a `simulate` step."""
+        data, ids = sim.data, self.ids
+        quat = data.qpos[3:7]
+        force, fnorm = self.contacts(sim.model, data)
+        feet, foot_v, foot_w = self.feet(data)
+        return Kinematics(quat, data.qpos[ids.qadr], data.qvel[ids.dadr], heading(quat),
+                          force, fnorm, feet, foot_v, foot_w)
+
+    def push(self, data: mjx.Data, u: jax.Array, step: jax.Array) -> mjx.Data:
+        """Every env is pushed when ``step % push_interval == 0`` (pushes on): root
+        v_xy += U(±push_vel) from ``u[2]`` ~ U(0, 1)."""
+        if not self._push:
+            return data
+        kick = step % self.config.push_interval == 0
+        qvel = data.qvel
+        return data.replace(qvel=jnp.where(kick, push(u, qvel, self.config.push_vel), qvel))
+
+    # ------------------------------------------------------------------ mirror
+    def mirror_state(self, state: State) -> State:
+        """The mirror image (y → −y) of an unbatched state.
+
+        Physics: qpos, qvel, qacc_warmstart mirrored with the robot's root and joint
+        representations; other ``data`` fields are derived and recomputed by the next
+        ``mjx.step`` (nothing in `step` reads them before). Observations: the env's own
+        frame and critic reps (a wrapper mirrors its stacked history and final
+        observations itself). Info: every entry of ``info_spec``.
+        """
+        r, ids, d = self.robot, self.ids, state.data
+
+        def mir(x, root, adr):
+            return x.at[:root.size].set(root(x[:root.size])).at[adr].set(r.joint_rep(x[adr]))
+
+        data = d.replace(qpos=mir(d.qpos, r.root_qpos_rep, ids.qadr),
+                         qvel=mir(d.qvel, r.root_qvel_rep, ids.dadr),
+                         qacc_warmstart=mir(d.qacc_warmstart, r.root_qvel_rep, ids.dadr))
+        sym = self.symmetry
+        return state.replace(data=data, obs=sym.obs(state.obs),
+                             critic_obs=sym.critic_obs(state.critic_obs),
+                             info=self.info_spec.mirror(state.info))
