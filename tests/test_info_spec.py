@@ -48,7 +48,7 @@ def test_mirror_acts_per_entry_and_is_an_involution():
     for a, b in zip(jax.tree.leaves(back), jax.tree.leaves({**_info(), "final_obs": jnp.ones(3)}),
                     strict=True):
         np.testing.assert_allclose(a, b, atol=1e-7)
-    assert [p for p, _ in SPEC.leaves()] == ["t", "clock", "cmd/heading", "cmd/u", "q", "feet"]
+    assert SPEC.names == ("t", "clock", "cmd", "q", "feet")
 
 
 def test_stand_turn_declares_every_info_entry_of_its_reset():

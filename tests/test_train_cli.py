@@ -4,6 +4,7 @@ import glob
 import json
 import os
 
+import jax
 import numpy as np
 import pytest
 import yaml
@@ -145,6 +146,16 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert "return" in out
     res = json.loads((run / "eval.json").read_text())
     assert res["summary"]["all"]["return"]["n"] == 2
+    # the saved policy acts as a plain function of the observation (Brax's inference_fn)
+    from symmrl.envs import make
+    from symmrl.ppo.policy_io import load
+
+    policy, env = load(str(run)), make("probe", num_envs=2)
+    obs = env.reset(jax.random.PRNGKey(0)).obs
+    act = policy.inference_fn(env.symmetry, seed=1)(obs)
+    np.testing.assert_array_equal(act, policy.apply_fn(env.symmetry)(policy.seed_params(1),
+                                                                     obs)[0])
+    assert act.shape == (2, env.action_size)
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)

@@ -23,7 +23,7 @@ own (``final_obs``, ``final_critic_obs``) and keep the rest (counters, keys).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import jax.numpy as jnp
@@ -102,12 +102,6 @@ class InfoSpec:
     def names(self) -> tuple[str, ...]:
         return tuple(t.name for t in self.terms)
 
-    def term(self, name: str) -> InfoTerm:
-        for t in self.terms:
-            if t.name == name:
-                return t
-        raise KeyError(f"unknown info entry {name!r}; entries: {', '.join(self.names)}")
-
     def __add__(self, other: InfoSpec) -> InfoSpec:
         """Both specs' entries (e.g. the legged machinery's and a task's)."""
         return InfoSpec(self.terms + other.terms)
@@ -134,14 +128,6 @@ class InfoSpec:
         for t in self.terms:
             out[t.name] = _apply(t.mirror, info[t.name])
         return out
-
-    def leaves(self, prefix: str = "") -> Iterable[tuple[str, Any]]:
-        """``(path, mirror)`` of every declared leaf, nested names joined by ``/``."""
-        for t in self.terms:
-            if isinstance(t.mirror, InfoSpec):
-                yield from t.mirror.leaves(f"{prefix}{t.name}/")
-            else:
-                yield f"{prefix}{t.name}", t.mirror
 
 
 def _apply(mirror: Any, x: Any) -> Any:

@@ -84,8 +84,8 @@ class StandTurn(lg.LeggedEnv):
         self._allowed_idx = self.tracked_index(ALLOWED_INITIAL)
         self._rear_calf_idx = self.tracked_index(("RL_calf", "RR_calf"))
         self._rear_foot_idx = self.tracked_index(("RL_foot", "RR_foot"))
-        self._lower, self._upper = np.asarray(CYBERDOG2.joint_lower), np.asarray(
-            CYBERDOG2.joint_upper)
+        self._lower = np.asarray(CYBERDOG2.joint_lower)
+        self._upper = np.asarray(CYBERDOG2.joint_upper)
         self._soft = rw.soft_limits(self._lower, self._upper, 0.95)
         self._test = config.eval_turn is not None
         self._noise = randomize and not self._test
