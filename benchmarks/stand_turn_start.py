@@ -29,7 +29,7 @@ def rollout(env, kind: str, steps: int, key, std: float = 1.0):
     n, qadr = env.num_envs, env.unwrapped.ids.qadr
 
     def act(s, k):
-        hold = cd2.action_for_targets(s.data.qpos[:, qadr])
+        hold = cd2.CYBERDOG2.action_for_targets(s.data.qpos[:, qadr])
         noise = jax.random.normal(k, (n, 12))
         return {"zero": 0.0 * hold, "hold": hold, "hold+noise": hold + 0.3 * noise,
                 "random": std * noise}[kind]

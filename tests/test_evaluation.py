@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from symmrl.envs import stand_turn_eval
-from symmrl.evaluation import EpisodeRecords, EvalProtocol, collect, evaluate_protocol, rsi
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
+from symmrl.evaluation import collect, evaluate_protocol
 
 
 class _S(NamedTuple):
@@ -91,11 +92,12 @@ def test_collect_stops_at_the_step_cap_with_invalid_slots():
 def test_evaluate_protocol_reduces_conditions_and_rsi():
     env = Scripted(M, R, L, TE, TR)
 
-    def reduce(rec, idx, dt):
+    def reduce(settings, rec, idx, dt):
         return {"m": float(np.asarray(rec.sums)[..., idx["m"]].mean())}
 
-    proto = EvalProtocol(conditions={"a": {}, "b": {}}, metrics=("m",), reduce=reduce,
-                         mirror_pairs=(("a", "b"),), rsi_keys=("m",))
+    proto = EvalProtocol(conditions=lambda settings, run: {"a": {}, "b": {}}, metrics=("m",),
+                         reduce=reduce, mirror_pairs=(("a", "b"),), rsi_keys=("m",))
+    assert proto.metric_names() == ("a/m", "b/m", "rsi/m")
     lines = []
     res = evaluate_protocol(proto, lambda cond: env, _policy, jnp.zeros(2), seeds=2,
                             episodes=2, discard=1, progress=lines.append)
@@ -120,7 +122,8 @@ def test_stand_turn_reduce_hand_worked():
     rec = EpisodeRecords(
         sums, settled, np.array([[3.0, 2.0]]), np.array([[2.0, 1.0]]), np.zeros((1, 2)),
         np.array([[0.0, 1.0]]), np.ones((1, 2)))
-    m = stand_turn_eval.reduce(rec, idx, 0.02)
+    s = stand_turn_eval.StandTurnEval()
+    m = stand_turn_eval.reduce(s, rec, idx, 0.02)
     np.testing.assert_allclose(m["heading_error"], (2.0 + 4.0) / 2)
     np.testing.assert_allclose(m["heading_error_all"], (13 / 3 + 3.0) / 2)
     np.testing.assert_allclose(m["cot"], 2.0)
@@ -128,15 +131,17 @@ def test_stand_turn_reduce_hand_worked():
     np.testing.assert_allclose(m["terminated_frac"], 0.5)
     assert m["episodes"] == 2
     none = rec._replace(settled_steps=np.zeros((1, 2)))
-    assert math.isnan(stand_turn_eval.reduce(none, idx, 0.02)["heading_error"])
+    assert math.isnan(stand_turn_eval.reduce(s, none, idx, 0.02)["heading_error"])
 
 
 def test_stand_turn_protocol_mirrors_the_start_phase():
-    p = stand_turn_eval.eval_protocol()
-    assert p.conditions["left"] == {"eval_turn": math.pi / 2, "init_clock": 0.0}
-    assert p.conditions["right"] == {"eval_turn": -math.pi / 2, "init_clock": 0.5}
-    assert stand_turn_eval.eval_protocol(mirrored_start=False).conditions["right"][
-        "init_clock"] == 0.0
+    p, s = stand_turn_eval.PROTOCOL, stand_turn_eval.StandTurnEval()
+    cond = p.conditions(s, {})
+    assert cond["left"] == {"eval_turn": math.pi / 2}
+    assert cond["right"] == {"eval_turn": -math.pi / 2, "init_clock": 0.5}
+    assert p.conditions(s, {"init_clock": 0.75})["right"]["init_clock"] == 0.25
+    no = stand_turn_eval.StandTurnEval(mirrored_start=False)
+    assert "init_clock" not in p.conditions(no, {})["right"]
     with pytest.raises(ValueError, match="episodes must be >= 1"):
         collect(Scripted(M, R, L, TE, TR), _policy, 0.0, jax.random.PRNGKey(0),
                 metrics=("m",), episodes=0)

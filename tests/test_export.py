@@ -16,10 +16,10 @@ import pytest
 pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")
 
-from symmrl import eval as ev  # noqa: E402
 from symmrl import export as ex  # noqa: E402
 from symmrl import train  # noqa: E402
 from symmrl.envs import make  # noqa: E402
+from symmrl.ppo import policy_io  # noqa: E402
 
 PROBE = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
 TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
@@ -57,17 +57,17 @@ def _obs(n=256, size=6, seed=0):
 
 @functools.cache
 def _symmrl_policy(run):
-    """``(meta, tree, jitted policy)`` of a run, as `symmrl.eval` loads and builds them."""
+    """``(saved policy, jitted apply)`` of a run, as `symmrl.eval` loads and builds them."""
     import jax
 
-    meta, tree = ev.load_policy_dir(run)
-    policy = ev.make_policy(meta, make(meta["task"], **(meta.get("env") or {})))
-    return meta, tree, jax.jit(policy)
+    saved = policy_io.load(run)
+    env = make(saved.task, **saved.env_overrides)
+    return saved, jax.jit(saved.apply_fn(env.symmetry))
 
 
 def _symmrl_mean(run, seed_index, obs):
-    meta, tree, policy = _symmrl_policy(run)
-    return np.asarray(policy(ev.seed_slice(tree, meta, seed_index), obs)[0])
+    saved, policy = _symmrl_policy(run)
+    return np.asarray(policy(saved.seed_params(seed_index), obs)[0])
 
 
 def _session(path):
@@ -129,7 +129,8 @@ def test_ppo_export_is_not_equivariant(runs):
 
 def test_dense_export_when_not_saved(runs):
     """An eqic tree without ``dense_actor`` is baked with ActorCritic.export_dense."""
-    meta, tree = ev.load_policy_dir(runs["eqic"])
+    loaded = policy_io.load(runs["eqic"])
+    meta, tree = loaded.meta, loaded.tree
     saved = ex.exported_policy(meta, tree, 1)
     baked = ex.exported_policy(meta, {k: v for k, v in tree.items() if k != "dense_actor"}, 1)
     for a, b in zip(saved.kernels + saved.biases, baked.kernels + baked.biases, strict=True):

@@ -60,7 +60,7 @@ def test_config_finds_a_preset_by_name_and_lists_them(capsys):
 def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
     assert train.main(["--help"]) == 0
     out = _flat(capsys.readouterr().out)
-    assert "tasks: probe, stand_turn, toy." in out
+    assert "tasks: probe, stand_turn." in out
     for planned in ("door", "dribble", "slope"):
         assert planned not in out
     assert "3 stopped early by SIGTERM, Ctrl-C or --time-limit" in out
@@ -69,11 +69,11 @@ def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--task", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                         "stand_turn, toy"),
+                         "stand_turn"),
     (["--task", "stand-turn"], "error: unknown task 'stand-turn'; choose one of: probe, "
-                               "stand_turn, toy"),
+                               "stand_turn"),
     (["--config", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                           "stand_turn, toy"),  # its preset is kept for when it is written
+                           "stand_turn"),  # its preset is kept for when it is written
     (["--config", "nope.yaml"], "error: --config nope.yaml: no such file, and no preset of "
                                 "that name; presets: probe, stand_turn, stand_turn_reference"),
 ])

@@ -4,6 +4,7 @@ import glob
 import json
 import os
 
+import jax
 import numpy as np
 import pytest
 import yaml
@@ -27,6 +28,42 @@ def test_help_lists_tasks_variants_and_options(capsys):
                  "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm",
                  "--env"):
         assert word in out, word
+    # the task's --env keys, with their docs (the default task: stand_turn)
+    flat = _flat(out)
+    for words in ("task settings of stand_turn", "physics (str, default reference)",
+                  "reward_scales.upright (float, default 1.0)", "dr.friction",
+                  "push_interval (int, default 250): steps between pushes"):
+        assert words in flat, words
+    assert train.main(["--task", "probe", "--help"]) == 0
+    assert "reward_width (float, default 0.5): reward length scale" in _flat(
+        capsys.readouterr().out)
+
+
+def test_reward_scales_are_config_overrides(tmp_path):
+    from symmrl.envs import make_config
+
+    p = tmp_path / "preset.yaml"
+    p.write_text(yaml.safe_dump({"task": "stand_turn",
+                                 "env": {"reward_scales": {"collision": -1.0}}}))
+    cfg, _ = train.parse_args(["--config", str(p), "--env", "reward_scales.upright=2",
+                               "physics=fast"])
+    assert cfg.env_overrides == {"physics": "fast",
+                                 "reward_scales": {"collision": -1.0, "upright": 2}}
+    st = make_config("stand_turn", **cfg.env_overrides)
+    assert st.reward_scales.upright == 2.0 and st.reward_scales.collision == -1.0
+    assert st.reward_scales.feet_slip == -0.4 and st.physics == "fast"
+    with pytest.raises(ValueError, match="unknown config key.*'uprite'.*valid keys: feet_slip"):
+        make_config("stand_turn", **train.cli.parse_overrides(["reward_scales.uprite=1"]))
+
+
+def test_eval_help_lists_the_task_protocol_settings(tmp_path, capsys):
+    (tmp_path / "policy").mkdir()
+    (tmp_path / "policy" / "policy.yaml").write_text(yaml.safe_dump({"task": "stand_turn"}))
+    assert ev.main(["--run", str(tmp_path), "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--settle-s" in out and "--mirrored-start" in out and "--num-envs" in out
+    assert ev.main(["--help"]) == 0
+    assert "--settle-s" not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -110,6 +147,16 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert "NaN" not in text  # strict JSON: null where a metric cannot be computed
     res = json.loads(text)
     assert res["summary"]["all"]["return"]["n"] == 2 and res["notes"] == {}
+    # the saved policy acts as a plain function of the observation (Brax's inference_fn)
+    from symmrl.envs import make
+    from symmrl.ppo.policy_io import load
+
+    policy, env = load(str(run)), make("probe", num_envs=2)
+    obs = env.reset(jax.random.PRNGKey(0)).obs
+    act = policy.inference_fn(env.symmetry, seed=1)(obs)
+    np.testing.assert_array_equal(act, policy.apply_fn(env.symmetry)(policy.seed_params(1),
+                                                                     obs)[0])
+    assert act.shape == (2, env.action_size)
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)

@@ -1,38 +1,39 @@
-"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy with the paper's protocol.
+"""``python -m symmrl.eval --run RUN_DIR``: evaluate a trained policy by its task's protocol.
 
-The task's `symmrl.evaluation.EvalProtocol` (from `symmrl.envs.registry.protocol`) names
-its conditions (for stand_turn: left and right π/2 turns, the right at the mirrored gait
-phase; see `symmrl.envs.stand_turn_eval`), the per-step metrics to sum per episode and how
-to reduce them; mirror-image condition pairs also get their symmetry index RSI =
-2|X_b − X_a| / (X_a + X_b). Tasks without a protocol get the mean deterministic return.
+The task's `symmrl.envs.protocol.EvalProtocol` (from the registry) names the conditions
+the policy is evaluated in, each a set of task overrides on top of the run's own and
+``--env`` (stand_turn: left and right π/2 turns, the right at the mirrored gait phase;
+see `symmrl.envs.stand_turn_eval`), the per-step metrics summed per episode, and how to
+reduce them; mirror-image condition pairs also get their symmetry index RSI =
+2|X_b − X_a| / (X_a + X_b). A task without a protocol gets its mean episode return. The
+protocol's settings are flags of this command (``--help`` with ``--run`` lists them).
 
 The whole evaluation of one condition and seed is one jitted program
 (`symmrl.evaluation.collect`): the policy's mean action, every env running until it has
 finished ``discard + episodes`` episodes, per-episode sums kept on the device. The
 defaults follow the device: on a GPU the paper's protocol, 2000 envs × 10 episodes per
 condition with each env's first episode discarded (as the reference's ``test.py``); on a
-CPU 64 envs × 1 episode, none discarded, with a line that says so. Results are printed as
-a table and written to ``RUN_DIR/eval.json`` (NaN as ``null``, with the reason in
-``notes``).
+CPU 64 envs × 1 episode, none discarded, with a line that says so. With several seeds
+each is evaluated and mean ± std reported. Results are printed as a table and written to
+``RUN_DIR/eval.json`` (strict JSON: NaN as ``null``, with the reason in ``notes``).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
 import os
 import sys
 import time
-from typing import Any
+from typing import Annotated, Any
 
 import jax
 import tyro
-import yaml
 
-from symmrl import compile_cache
-from symmrl.evaluation import rsi  # noqa: F401  (re-exported: symmrl.eval.rsi)
-from symmrl.ppo.checkpoint import restore_portable
+from symmrl import cli, compile_cache
+from symmrl.config import merge_overrides
 
 PAPER = {"num_envs": 2000, "episodes": 10, "discard": 1}
 """The paper's protocol (reference ``test.py``): envs, counted episodes, discarded first."""
@@ -54,15 +55,6 @@ class EvalCLI:
     discard: int | None = None
     """Leading episodes per env not counted (default: 1 on a GPU, as the reference's
     test.py; 0 on a CPU)."""
-    settle_s: float | None = None
-    """Settled metrics (stand_turn's heading_error) count steps at t >= settle_s seconds
-    of each episode (default: the task protocol's, 5 s for stand_turn; 0: all steps)."""
-    turn: float = math.pi / 2
-    """Tasks with mirrored turn conditions (stand_turn): left = +turn, right = -turn, rad."""
-    mirrored_start: bool = True
-    """stand_turn: start the right turns at gait phase 0.5, the mirror image of the left
-    turns' 0, so the two sides' start distributions are mirror images and RSI measures the
-    policy (False: both at the reference's phase 0, which is not a mirror pair)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML) on top of the run's own, e.g.
     ``--env physics=reference`` evaluates a policy trained with ``physics=fast`` in the
@@ -81,8 +73,29 @@ class EvalCLI:
                 raise ValueError(f"{name} must be >= 1, got {v}")
         if self.discard is not None and self.discard < 0:
             raise ValueError(f"discard must be >= 0, got {self.discard}")
-        if self.settle_s is not None and self.settle_s < 0:
-            raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[EvalCLI, Any]:
+    """``(common settings, protocol settings)``; the run's task (``--run``, read first)
+    decides which protocol settings are flags."""
+    from symmrl.envs import protocol
+    from symmrl.envs.protocol import NoSettings
+    from symmrl.ppo.policy_io import read_meta
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--run", default=None)
+    known, _ = pre.parse_known_args(argv)
+    meta = read_meta(known.run) if known.run else None
+    settings = protocol(meta["task"]).settings if meta else NoSettings
+    args_cls = dataclasses.make_dataclass("EvalArgs", [
+        ("common", Annotated[EvalCLI, tyro.conf.OmitArgPrefixes]),
+        ("protocol", Annotated[settings, tyro.conf.OmitArgPrefixes],
+         dataclasses.field(default_factory=settings)),
+    ], frozen=True)
+    note = "" if meta else "\n\nWith --run, --help also lists the task's evaluation settings."
+    args = tyro.cli(args_cls, args=argv, description=f"{EvalCLI.__doc__}{note}")
+    return args.common, args.protocol
 
 
 def protocol_size(args: EvalCLI, platform: str | None = None) -> tuple[dict[str, int], str]:
@@ -99,83 +112,39 @@ def protocol_size(args: EvalCLI, platform: str | None = None) -> tuple[dict[str,
     return size, note
 
 
-def load_policy_dir(run_dir: str) -> tuple[dict, dict]:
-    """``(meta, tree)`` of ``RUN_DIR/policy``; tree = {obs_stats, actor[, dense_actor]}."""
-    pdir = os.path.join(os.path.abspath(run_dir), "policy")
-    if not os.path.exists(os.path.join(pdir, "policy.yaml")):
-        raise ValueError(f"no trained policy in {run_dir} (policy/policy.yaml missing)")
-    with open(os.path.join(pdir, "policy.yaml")) as f:
-        meta = yaml.safe_load(f)
-    tree = restore_portable(os.path.join(pdir, "params"))
-    return meta, tree
+def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
+    """Runs the evaluation (``settings``: the protocol's, default its defaults); returns
+    the results (NaN kept as float NaN; `to_json` turns it into null)."""
+    from symmrl.envs import make, protocol
+    from symmrl.evaluation import evaluate_protocol, settle_seconds
+    from symmrl.ppo.policy_io import load
 
-
-def make_policy(meta: dict, env) -> Any:
-    """``policy(tree, obs) -> (mean, log_std)`` of a saved policy (`load_policy_dir`) in
-    ``env``: observation normalisation with the saved statistics, then the actor."""
-    from symmrl.nets import make_actor_critic
-    from symmrl.normalize import RunningStats, normalize
-
-    hidden = tuple(meta["actor_hidden"])
-    ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"],
-                           std_param=meta.get("std_param", "log"))
-
-    def policy(tree, obs):
-        if not meta.get("normalize_obs", True):
-            return ac.actor_apply(tree["actor"], obs)
-        stats = RunningStats(**tree["obs_stats"])
-        return ac.actor_apply(tree["actor"], normalize(stats, obs, meta["obs_clip"]))
-
-    return policy
-
-
-def seed_slice(tree: Any, meta: dict, s: int) -> Any:
-    """Seed ``s`` of a (possibly multi-seed) saved policy tree."""
-    seeds = int(meta.get("seeds", 1))
-    if not 0 <= s < seeds:
-        raise ValueError(f"seed index {s} out of range: the policy has {seeds} seed(s)")
-    return jax.tree.map(lambda x: x[s], tree) if seeds > 1 else tree
-
-
-def task_protocol(task: str, args: EvalCLI, overrides: dict[str, Any]):
-    """The task's protocol, given the CLI's options it accepts (e.g. ``turn``)."""
-    from symmrl.envs.registry import protocol
-    from symmrl.evaluation import build_protocol
-
-    return build_protocol(protocol(task), turn=args.turn, mirrored_start=args.mirrored_start,
-                          init_clock=float(overrides.get("init_clock", 0.0)))
-
-
-def evaluate(args: EvalCLI, log=print) -> dict[str, Any]:
-    """Runs the evaluation; returns the JSON-able results (NaN kept as float NaN)."""
-    from symmrl.envs import make
-    from symmrl.evaluation import evaluate_protocol
-    from symmrl.train import parse_overrides
-
-    meta, tree = load_policy_dir(args.run)
-    task, seeds = meta["task"], int(meta.get("seeds", 1))
-    overrides = {**(meta.get("env") or {}), **parse_overrides(args.env)}
-    proto = task_protocol(task, args, overrides)
+    policy = load(args.run)
+    task, seeds = policy.task, policy.seeds
+    proto = protocol(task)
+    settings = proto.settings() if settings is None else settings
+    overrides = merge_overrides(policy.env_overrides, cli.parse_overrides(args.env))
     size, note = protocol_size(args)
     if note:
         log(note)
-    make_env = lambda cond: make(task, num_envs=size["num_envs"], **{**overrides, **cond})
-    first = make_env(next(iter(proto.conditions.values())))
-    act = make_policy(meta, first)
+    make_env = lambda cond: make(task, num_envs=size["num_envs"],
+                                 **merge_overrides(overrides, cond))
+    conditions = proto.conditions(settings, overrides)
+    first = make_env(next(iter(conditions.values())))  # a bad override fails here
+    act = policy.apply_fn(first.symmetry)
     t0 = time.monotonic()
-    log(f"evaluating {task} / {meta['variant']}: {len(proto.conditions)} condition(s) x "
+    log(f"evaluating {task} / {policy.meta['variant']}: {len(conditions)} condition(s) x "
         f"{seeds} seed(s); the first compiles (tens of seconds), then each runs "
         f"{size['num_envs']} envs for up to {size['discard'] + size['episodes']} episode(s)")
     res = evaluate_protocol(
-        proto, make_env, act, tree, seeds=seeds, episodes=size["episodes"],
-        discard=size["discard"], settle_s=args.settle_s, seed=args.seed,
+        proto, make_env, act, policy.tree, settings=settings, run=overrides, seeds=seeds,
+        episodes=size["episodes"], discard=size["discard"], seed=args.seed,
         progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"))
-    settle = proto.settle_s if args.settle_s is None else args.settle_s
-    notes = nan_notes(res["summary"], proto.notes)
-    return {"task": task, "variant": meta["variant"], "seeds": seeds,
-            "settings": {**dataclasses.asdict(args), **size, "settle_s": settle},
+    return {"task": task, "variant": policy.meta["variant"], "seeds": seeds,
+            "settings": {**dataclasses.asdict(args), **size, **dataclasses.asdict(settings),
+                         "settle_s": settle_seconds(settings)},
             "protocol_note": note, "env": overrides, "summary": res["summary"],
-            "per_seed": res["per_seed"], "notes": notes}
+            "per_seed": res["per_seed"], "notes": nan_notes(res["summary"], proto.notes)}
 
 
 def nan_notes(summary: dict[str, Any], reasons: dict[str, str]) -> dict[str, str]:
@@ -209,16 +178,18 @@ def format_table(results: dict[str, Any]) -> str:
     return "\n".join([head, *rows, *notes])
 
 
+def _evaluate(argv):
+    args, settings = parse_args(argv)
+    compile_cache.enable(args.compile_cache)
+    log = lambda line: print(line, file=sys.stderr, flush=True)
+    return args, evaluate(args, settings, log=log)
+
+
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = tyro.cli(EvalCLI, args=argv)
-        compile_cache.enable(args.compile_cache)
-        results = evaluate(args, log=lambda line: print(line, file=sys.stderr, flush=True))
-    except SystemExit as e:
-        return int(e.code or 0)
-    except (ValueError, KeyError, NotImplementedError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, code = cli.call(_evaluate, argv)
+    if code is not None:
+        return code
+    args, results = out
     print(format_table(results))
     path = os.path.join(args.run, args.out)
     with open(path, "w") as f:

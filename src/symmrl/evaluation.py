@@ -10,48 +10,31 @@ in a `lax.while_loop` that stops as soon as every env has finished its episodes:
 * ``settled [B, E, M]``: the same over the steps at or after ``settle_steps``;
 * ``steps``, ``settled_steps``, ``returns``, ``terminated``, ``valid``: ``[B, E]``.
 
-A task's `EvalProtocol` names its conditions (env overrides, e.g. a left and a right
-turn), the metrics to sum and how to reduce the records to numbers; pairs of conditions
-that are mirror images get the symmetry index RSI = 2|X_b − X_a| / (X_a + X_b) of the
-listed metrics. `evaluate_protocol` runs all of it; ``python -m symmrl.eval`` and the
-evaluation during training (`TrainEvaluator`) both use it.
+A task's `symmrl.envs.protocol.EvalProtocol` names its conditions (env overrides, e.g. a
+left and a right turn), the metrics to sum and how to reduce the records to numbers;
+pairs of conditions that are mirror images get the symmetry index RSI = 2|X_b − X_a| /
+(X_a + X_b) of the listed metrics. `evaluate_protocol` runs all of it; ``python -m
+symmrl.eval`` and the evaluation during training (`TrainEvaluator`) both use it.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import math
 from collections.abc import Callable, Mapping
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["EpisodeRecords", "EvalProtocol", "TrainEvaluator", "collect", "episode_means",
-           "build_protocol", "evaluate_protocol", "flat_summary", "return_protocol", "rsi"]
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
+
+__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "flat_summary", "settle_seconds"]
 
 
-class EpisodeRecords(NamedTuple):
-    """Per-env records of the counted episodes (leaves ``[B, E]``, metrics ``[B, E, M]``).
-
-    Attributes:
-      sums: Σ over the episode's steps of each metric (order: ``EvalProtocol.metrics``).
-      settled: Σ over the steps whose 1-based index in the episode is ≥ ``settle_steps``.
-      steps, settled_steps: how many steps each sum has.
-      returns: the episode's return.
-      terminated: 1 if the episode ended by termination (not the time limit).
-      valid: 1 if the slot holds a complete episode (an env may finish fewer in time).
-    """
-
-    sums: jax.Array
-    settled: jax.Array
-    steps: jax.Array
-    settled_steps: jax.Array
-    returns: jax.Array
-    terminated: jax.Array
-    valid: jax.Array
+def settle_seconds(settings: Any) -> float:
+    """Where a protocol's ``settled`` sums start, s: its settings' ``settle_s`` (else 0)."""
+    return float(getattr(settings, "settle_s", 0.0))
 
 
 def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics: tuple[str, ...],
@@ -121,94 +104,26 @@ def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics:
     return rec
 
 
-def episode_means(rec: EpisodeRecords, values: np.ndarray) -> float:
-    """The mean over valid episodes of per-episode ``values [B, E]`` (NaN where none)."""
-    ok = (np.asarray(rec.valid) > 0) & np.isfinite(values)
-    return float(np.mean(values[ok])) if ok.any() else math.nan
-
-
-def rsi(x_b: float, x_a: float) -> float:
-    """Symmetry index 2|X_b − X_a| / (X_b + X_a) (a fraction; ×100 for percent); 0 for
-    two zeros, NaN if either is NaN."""
-    if x_b + x_a == 0:
-        return 0.0 if x_b == x_a else math.nan
-    return 2.0 * abs(x_b - x_a) / (x_b + x_a)
-
-
-@dataclasses.dataclass(frozen=True)
-class EvalProtocol:
-    """How a task is evaluated.
-
-    Attributes:
-      conditions: ``{name: env overrides}``, each evaluated separately (e.g. left and
-        right turns).
-      metrics: the per-step ``state.metrics`` entries `collect` sums.
-      reduce: ``(records as numpy, metric index {name: i}, dt) -> {metric: float}`` for
-        one condition.
-      mirror_pairs: pairs ``(a, b)`` of condition names that are mirror images.
-      rsi_keys: the reduced metrics whose RSI is reported for each mirror pair.
-      settle_s: the default settling time (s) for ``settled`` sums.
-      notes: ``{metric: sentence}`` shown where a metric is NaN (why it can be).
-    """
-
-    conditions: Mapping[str, Mapping[str, Any]]
-    metrics: tuple[str, ...]
-    reduce: Callable[[EpisodeRecords, dict[str, int], float], dict[str, float]]
-    mirror_pairs: tuple[tuple[str, str], ...] = ()
-    rsi_keys: tuple[str, ...] = ()
-    settle_s: float = 0.0
-    notes: Mapping[str, str] = dataclasses.field(default_factory=dict)
-
-    def metric_names(self) -> tuple[str, ...]:
-        """The ``"<condition>/<metric>"`` names `flat_summary` gives (RSI included)."""
-        m = len(self.metrics)
-        z = np.zeros((1, 1))
-        empty = EpisodeRecords(np.zeros((1, 1, m)), np.zeros((1, 1, m)), z, z, z, z, z)
-        with np.errstate(all="ignore"):
-            keys = list(self.reduce(empty, {k: i for i, k in enumerate(self.metrics)}, 1.0))
-        names = [f"{c}/{k}" for c in self.conditions for k in keys]
-        for a, b in self.mirror_pairs:
-            pre = "rsi" if len(self.mirror_pairs) == 1 else f"rsi/{a}-{b}"
-            names += [f"{pre}/{k}" for k in self.rsi_keys]
-        return tuple(names)
-
-
-def return_protocol() -> EvalProtocol:
-    """The default for tasks without their own: the mean deterministic episode return."""
-
-    def reduce(rec, _idx, _dt):
-        r = np.asarray(rec.returns)
-        return {"return": episode_means(rec, r),
-                "episodes": float(np.asarray(rec.valid).sum())}
-
-    return EvalProtocol(conditions={"all": {}}, metrics=(), reduce=reduce)
-
-
-def build_protocol(factory: Callable[..., EvalProtocol] | None, **options: Any) -> EvalProtocol:
-    """``factory(**the options it accepts)``; `return_protocol` for None."""
-    if factory is None:
-        return return_protocol()
-    accepted = inspect.signature(factory).parameters
-    return factory(**{k: v for k, v in options.items() if k in accepted})
-
-
 def _seed_params(params: Any, seeds: int, s: int) -> Any:
     return jax.tree.map(lambda x: x[s], params) if seeds > 1 else params
 
 
 def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, Any]], Any],
-                      policy: Callable, params: Any, *, seeds: int = 1, episodes: int = 10,
-                      discard: int = 1, settle_s: float | None = None, seed: int = 0,
+                      policy: Callable, params: Any, *, settings: Any = None,
+                      run: Mapping[str, Any] | None = None, seeds: int = 1, episodes: int = 10,
+                      discard: int = 1, seed: int = 0,
                       progress: Callable[[str], None] | None = None,
                       compiled: dict | None = None) -> dict[str, Any]:
     """Evaluates every condition of ``protocol`` for every seed.
 
     Args:
-      make_env: ``overrides -> VecEnv`` for one condition (its num_envs is the batch).
+      make_env: ``condition overrides -> VecEnv`` for one condition (the run's own
+        overrides already applied; its num_envs is the batch).
+      settings: the protocol's settings (default: its defaults).
+      run: the run's task overrides (the protocol's conditions may depend on them).
       policy: ``(params, obs) -> (mean, log_std)``; ``params`` has a leading seed axis when
         ``seeds > 1``.
       episodes, discard: per env (see `collect`).
-      settle_s: settling time of ``settled`` sums (default: the protocol's).
       seed: seed ``s`` of the policy runs with env key ``PRNGKey(seed + s)``.
       progress: called with one line per finished condition and seed.
       compiled: a dict to cache the jitted collectors in (reused across calls).
@@ -217,11 +132,12 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
       ``{"per_seed": {condition: [metrics per seed]}, "summary": {condition or
       "rsi/<a>-<b>": {metric: {mean, std, n}}}}``.
     """
-    settle = protocol.settle_s if settle_s is None else settle_s
+    settings = protocol.settings() if settings is None else settings
+    settle = settle_seconds(settings)
     compiled = {} if compiled is None else compiled
     idx = {k: i for i, k in enumerate(protocol.metrics)}
     per: dict[str, list[dict[str, float]]] = {}
-    for name, overrides in protocol.conditions.items():
+    for name, overrides in protocol.conditions(settings, run or {}).items():
         env = make_env(overrides)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
         steps = int(round(settle / dt)) if dt > 0 else 0
@@ -234,15 +150,14 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
         for s in range(seeds):
             rec = jax.device_get(compiled[ck](_seed_params(params, seeds, s),
                                               jax.random.PRNGKey(seed + s)))
-            out = protocol.reduce(rec, idx, dt)
+            out = protocol.reduce(settings, rec, idx, dt)
             per[name].append(out)
             if progress is not None:
                 shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items())
                 progress(f"{name} seed {s}: {shown}")
     summary: dict[str, Any] = {n: _summarise(ms) for n, ms in per.items()}
     for a, b in protocol.mirror_pairs:
-        name = "rsi" if len(protocol.mirror_pairs) == 1 else f"rsi/{a}-{b}"
-        summary[name] = _summarise([
+        summary[protocol.rsi_row(a, b)] = _summarise([
             {k: rsi(mb[k], ma[k]) for k in protocol.rsi_keys}
             for ma, mb in zip(per[a], per[b], strict=True)])
     return {"per_seed": per, "summary": summary}
@@ -273,12 +188,14 @@ class TrainEvaluator:
     """
 
     def __init__(self, protocol: EvalProtocol, make_env: Callable, policy_fn: Callable, *,
-                 every: int, episodes: int = 1, discard: int = 0, seeds: int = 1):
+                 every: int, episodes: int = 1, discard: int = 0, seeds: int = 1,
+                 run: Mapping[str, Any] | None = None):
         self.protocol, self.make_env, self.every = protocol, make_env, every
         self.episodes, self.discard, self.seeds = episodes, discard, seeds
+        self.settings, self.run = protocol.settings(), dict(run or {})
         self.policy = lambda p, obs: policy_fn(p[1])(p[0], obs)
         self._compiled: dict = {}
-        self.names = tuple(f"eval/{k}" for k in protocol.metric_names())
+        self.names = tuple(f"eval/{k}" for k in protocol.metric_names(self.settings, self.run))
 
     def due(self, before: int, after: int) -> bool:
         """Whether an evaluation falls in updates ``before + 1 .. after``."""
@@ -288,8 +205,9 @@ class TrainEvaluator:
         """``{"eval/<condition>/<metric>": [seeds]}`` for the given parameters."""
         res = evaluate_protocol(self.protocol, self.make_env, self.policy,
                                 (jax.device_get(params), jax.device_get(obs_stats)),
-                                seeds=self.seeds, episodes=self.episodes,
-                                discard=self.discard, compiled=self._compiled)
+                                settings=self.settings, run=self.run, seeds=self.seeds,
+                                episodes=self.episodes, discard=self.discard,
+                                compiled=self._compiled)
         per = res["per_seed"]
         out: dict[str, list[float]] = {}
         for c, ms in per.items():
@@ -297,7 +215,7 @@ class TrainEvaluator:
                 for k, v in s_ms.items():
                     out.setdefault(f"eval/{c}/{k}", []).append(v)
         for a, b in self.protocol.mirror_pairs:
-            pre = "rsi" if len(self.protocol.mirror_pairs) == 1 else f"rsi/{a}-{b}"
+            pre = self.protocol.rsi_row(a, b)
             for k in self.protocol.rsi_keys:
                 out[f"eval/{pre}/{k}"] = [rsi(mb[k], ma[k])
                                           for ma, mb in zip(per[a], per[b], strict=True)]

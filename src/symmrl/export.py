@@ -175,19 +175,19 @@ def _dense_mean_params(meta: dict, tree: Any) -> dict:
 
 
 def exported_policy(meta: dict, tree: Any, seed_index: int = 0) -> ExportedPolicy:
-    """The plain arrays of seed ``seed_index`` of a saved policy (`symmrl.eval.load_policy_dir`).
+    """The plain arrays of seed ``seed_index`` of a saved policy (`symmrl.ppo.policy_io.load`).
 
     Raises:
       ValueError: a seed index out of range (naming the allowed ones), or an activation
         that cannot be exported.
     """
-    from symmrl.eval import seed_slice
+    from symmrl.ppo.policy_io import SavedPolicy
 
     seeds = int(meta.get("seeds", 1))
     if not 0 <= seed_index < seeds:
         raise ValueError(f"--seed-index {seed_index} out of range: the run has {seeds} "
                          f"seed(s); allowed: {', '.join(map(str, range(seeds)))}")
-    tree = seed_slice(tree, meta, seed_index)
+    tree = SavedPolicy(meta, tree).seed_params(seed_index)
     layers = _dense_mean_params(meta, tree)
     n = len(layers)
     names = [f"dense_{i}" for i in range(n)]
@@ -312,14 +312,15 @@ def export_run(run: str, *, seed_index: int = 0, out: str | None = None) -> dict
         resolves outside the run (a symlink), or an activation that cannot be exported.
       ImportError: without the onnx package.
     """
-    from symmrl.eval import load_policy_dir
+    from symmrl.ppo.policy_io import load
 
     _import_onnx()  # fail before writing anything
     if not os.path.isdir(run):
         raise ValueError(f"no run directory {run!r}; --run takes a directory written by "
                          "python -m symmrl.train (it holds policy/policy.yaml)")
     try:
-        meta, tree = load_policy_dir(run)
+        saved = load(run)
+        meta, tree = saved.meta, saved.tree
     except ValueError as e:
         raise ValueError(f"{e}; --run takes a directory written by python -m symmrl.train"
                          ) from None

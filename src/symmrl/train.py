@@ -43,7 +43,8 @@ import numpy as np
 import tyro
 import yaml
 
-from symmrl import assets, compile_cache
+from symmrl import assets, cli, compile_cache
+from symmrl.config import merge_overrides
 from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
 EXIT_DONE, EXIT_DIVERGED, EXIT_USAGE, EXIT_STOPPED = 0, 1, 2, 3
@@ -82,8 +83,9 @@ class TrainCLI:
     resume: str | None = None
     """Continue the run in this directory from its latest checkpoint (same numbers)."""
     env: tuple[str, ...] = ()
-    """Task overrides KEY=VALUE (values read as YAML) on top of the preset's 'env:' section,
-    e.g. --env physics=fast episode_length=500; unknown keys are errors."""
+    """Task overrides KEY=VALUE (values read as YAML; KEY.SUB=VALUE for nested settings) on
+    top of the preset's 'env:' section, e.g. --env physics=fast reward_scales.upright=2.0;
+    unknown keys are errors. The task's settings are listed above."""
 
 
 def _tasks() -> tuple[str, ...]:
@@ -101,17 +103,7 @@ def _presets() -> tuple[str, ...]:
     return tuple(p for p in assets.preset_names() if p not in planned)
 
 
-def check_task(task: str) -> None:
-    """Raises ValueError naming the registered tasks if ``task`` is not one."""
-    from symmrl.envs import names
-
-    tasks = _tasks()
-    if task in tasks:
-        return
-    if task in names(planned=True):
-        raise ValueError(f"task {task!r} is not implemented yet; choose one of: "
-                         f"{', '.join(tasks)}")
-    raise ValueError(f"unknown task {task!r}; choose one of: {', '.join(tasks)}")
+check_task = cli.check_task
 
 
 def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
@@ -138,6 +130,7 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--config", default=None)
     pre.add_argument("--resume", default=None)
+    pre.add_argument("--task", default=None)
     pre.add_argument("--distributed", action="store_true")
     for flag in ("num-envs", "num-steps", "total-steps", "checkpoint-every"):
         pre.add_argument(f"--{flag}", f"--{flag.replace('-', '_')}", default=None)
@@ -158,23 +151,25 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
         "minibatches augmented with their mirror images), eqic (equivariant actor with tied "
         "std, invariant critic).\n\nOn a CPU without --config or --resume the defaults are a "
         f"small first run ({CPU_FIRST_RUN['num_envs']} envs, {CPU_FIRST_RUN['updates']} "
-        "updates); --config stand_turn gives the full reference run.\n\n" + EXIT_CODES + "."
+        "updates); --config stand_turn gives the full reference run.\n\n" + EXIT_CODES + ".\n\n"
+        + cli.task_help(known.task or base.task)
     )
-    cli = tyro.cli(TrainCLI, args=argv, description=description,
-                   default=TrainCLI(train=base, config=known.config, resume=known.resume))
-    cfg = cli.train
+    args = tyro.cli(TrainCLI, args=argv, description=description,
+                    default=TrainCLI(train=base, config=known.config, resume=known.resume))
+    cfg = args.train
     check_task(cfg.task)
-    if cli.env:
-        if cli.resume:
+    if args.env:
+        if args.resume:
             raise ValueError("cannot change env when resuming (--env); the run keeps its own")
-        cfg = dataclasses.replace(cfg, env={**cfg.env_overrides, **parse_overrides(cli.env)})
-    if cli.resume:
+        cfg = dataclasses.replace(cfg, env=merge_overrides(cfg.env_overrides,
+                                                           cli.parse_overrides(args.env)))
+    if args.resume:
         changed = [f.name for f in dataclasses.fields(TrainConfig)
                    if f.name not in RESUMABLE and getattr(cfg, f.name) != getattr(base, f.name)]
         if changed:
             raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
                              f"{', '.join(RESUMABLE)} may differ")
-    return cfg, cli.resume, note
+    return cfg, args.resume, note
 
 
 def _platform() -> str:
@@ -217,21 +212,6 @@ def cpu_first_run(base: TrainConfig, flags: argparse.Namespace) -> tuple[TrainCo
                 + ". The full run: --config stand_turn on a GPU (pip install "
                 "'symmrl[cuda12]'), or set these flags.")
     return cfg, note
-
-
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``["KEY=VALUE", ...]`` to a dict, each value parsed as YAML (``1`` int, ``a`` str).
-
-    Raises:
-      ValueError: on an item without ``=``.
-    """
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"an override must be KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
-    return out
 
 
 def _new_run_dir(cfg: TrainConfig) -> str:
@@ -365,30 +345,18 @@ def finite_seeds(params: Any, seeds: int) -> np.ndarray:
     return np.asarray(jax.vmap(all_finite)(params) if seeds > 1 else all_finite(params)[None])
 
 
-def policy_meta(cfg: TrainConfig, trainer: Any) -> dict[str, Any]:
-    """What `symmrl.eval` needs to rebuild the actor."""
-    return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
-            "seeds": cfg.seeds, "seed": cfg.seed, "obs_size": trainer.symmetry.obs.size,
-            "action_size": trainer.symmetry.action.size,
-            "actor_hidden": list(cfg.ppo.actor_hidden), "activation": cfg.ppo.activation,
-            "obs_clip": cfg.ppo.obs_clip, "normalize_obs": cfg.ppo.normalize_obs,
-            "std_param": cfg.ppo.std_param, "env": dict(cfg.env)}
-
-
 def train_evaluator(cfg: TrainConfig, trainer: Any):
     """The evaluation during training (`symmrl.evaluation.TrainEvaluator`), or None."""
     if not cfg.eval_every:
         return None
-    from symmrl.envs import make
-    from symmrl.envs.registry import protocol
-    from symmrl.evaluation import TrainEvaluator, build_protocol
+    from symmrl.envs import make, protocol
+    from symmrl.evaluation import TrainEvaluator
 
-    proto = build_protocol(protocol(cfg.task),
-                           init_clock=float(cfg.env_overrides.get("init_clock", 0.0)))
     make_env = lambda cond: make(cfg.task, num_envs=cfg.eval_envs,
-                                 **{**cfg.env_overrides, **cond})
-    return TrainEvaluator(proto, make_env, trainer.policy_fn, every=cfg.eval_every,
-                          episodes=cfg.eval_episodes, seeds=cfg.seeds)
+                                 **merge_overrides(cfg.env_overrides, cond))
+    return TrainEvaluator(protocol(cfg.task), make_env, trainer.policy_fn,
+                          every=cfg.eval_every, episodes=cfg.eval_episodes, seeds=cfg.seeds,
+                          run=cfg.env_overrides)
 
 
 def build(cfg: TrainConfig):
@@ -409,8 +377,8 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
 def run_status(cfg: TrainConfig, resume: str | None = None,
                built: tuple | None = None) -> tuple[str, str | None]:
     """`run`, returning ``(run_dir, why it stopped early or None)``."""
-    from symmrl.ppo import parallel
-    from symmrl.ppo.checkpoint import Checkpointer, save_policy
+    from symmrl.ppo import parallel, policy_io
+    from symmrl.ppo.checkpoint import Checkpointer
     from symmrl.ppo.logging import RunLogger
 
     warnings.filterwarnings("ignore", message="Some donated buffers were not usable")
@@ -484,7 +452,8 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                       f"--resume {run_dir} (exit code {EXIT_STOPPED})")
         if ckpt.latest_step() != u:
             ckpt.save(u, state)
-        save_policy(os.path.join(run_dir, "policy"), trainer, state, policy_meta(cfg, trainer))
+        policy_io.save(os.path.join(run_dir, "policy"), trainer, state,
+                       policy_io.policy_meta(cfg, trainer))
     finally:
         stop.restore()
         if log is not None:

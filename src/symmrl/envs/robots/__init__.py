@@ -1,4 +1,9 @@
-"""Robot models (one module per robot) and locating the MJCF assets.
+"""Robots as values and locating their MJCF assets (`assets/mjcf`).
+
+`symmrl.envs.robots.base.Robot` is the frozen dataclass; each robot module
+(`symmrl.envs.robots.cyberdog2`) builds one from its named constants. `asset_path` is
+the one function through which every MJCF file is found (it resolves through
+`symmrl.assets`, so an installed wheel finds its own copy).
 
 The files are those of `symmrl.assets` (``assets/mjcf`` of a checkout, or the copy in a
 built wheel); ``SYMMRL_ASSETS`` is deliberately not consulted (no hidden global state).
