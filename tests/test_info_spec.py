@@ -5,7 +5,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import symmrl.envs as E
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols, UnitFlip
 from symmrl.symmetry import negated, polar_vector, quadruped_joints, quadruped_legs
 
@@ -51,10 +50,10 @@ def test_mirror_acts_per_entry_and_is_an_involution():
     assert SPEC.names == ("t", "clock", "cmd", "q", "feet")
 
 
-def test_stand_turn_declares_every_info_entry_of_its_reset():
+def test_stand_turn_declares_every_info_entry_of_its_reset(pure):
     """`reset` builds its info through the spec; the mirror of each declared leaf keeps
-    its shape and dtype (a traced check, nothing compiled)."""
-    env = E.make("stand_turn", randomize=False)
+    its shape and dtype (a traced check, nothing compiled; the session's env)."""
+    env = pure
     state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
     assert set(state.info) == set(env.info_spec.names)
     assert {"dr", "motor", "delay", "feet_z"} <= set(env.legged_info.names)
