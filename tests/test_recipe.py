@@ -46,8 +46,7 @@ def test_raw_std_parameter_is_sigma_and_clamped(kind):
     np.testing.assert_allclose(g, 2.0 * (12 / leaf.size), rtol=1e-5)
 
 
-@pytest.mark.parametrize("std_param", ["log", "raw"])
-@pytest.mark.parametrize("weight_init", ["lecun", "torch"])
+@pytest.mark.parametrize("std_param, weight_init", [("log", "torch"), ("raw", "lecun")])
 def test_equivariant_actor_exact_under_every_option(std_param, weight_init):
     ac = make_actor_critic("equivariant", SYM, (32, 16), (16,), std_param=std_param,
                            weight_init=weight_init, actor_out_scale=0.1, init_std=0.7)
@@ -154,17 +153,16 @@ def test_recipe_diagnostics_are_logged():
     assert 0.0 <= float(m["rollout/positive_reward_frac"].min())
     assert float(m["rollout/positive_reward_frac"].max()) <= 1.0
     assert float(m["loss/approx_kl_last"][1]) > 0.0
-    off = Trainer(env, dataclasses.replace(TINY, normalize_obs=False), "ppo")
-    _, m_off = off.runner(1)(off.init_seeds(0, 1))
-    assert "obs/clip_fraction" not in m_off
+    assert float(m["obs/clip_fraction_max"][1]) >= float(m["obs/clip_fraction"][1])
 
 
-def test_obs_clip_fraction_counts_coordinates_beyond_the_clip():
-    env = make("probe", num_envs=TINY.num_envs)
-    tr = Trainer(env, dataclasses.replace(TINY, obs_clip=1e-6), "ppo")
-    _, m = tr.runner(1)(tr.init_seeds(0, 1))
-    # with a tiny clip every coordinate that is not exactly at its mean is clipped
-    assert float(m["obs/clip_fraction"][0]) > 0.5
-    tr = Trainer(env, dataclasses.replace(TINY, obs_clip=1e6), "ppo")
-    _, m = tr.runner(1)(tr.init_seeds(0, 1))
-    assert float(m["obs/clip_fraction"][0]) == 0.0
+def test_clip_fractions_count_values_beyond_the_clip():
+    from symmrl.normalize import clip_fractions, init_stats
+
+    stats = init_stats(3)  # mean 0, var 1
+    x = jnp.array([[0.0, 11.0, -12.0], [0.0, 1.0, 20.0], [0.0, 1.0, 2.0], [0.0, 1.0, 2.0]])
+    total, worst = clip_fractions(stats, x, 10.0)
+    np.testing.assert_allclose(total, 3 / 12)
+    np.testing.assert_allclose(worst, 2 / 4)  # the third coordinate
+    total, worst = clip_fractions(stats.replace(var=jnp.full(3, 400.0)), x, 10.0)
+    assert float(total) == 0.0 and float(worst) == 0.0

@@ -229,6 +229,7 @@ def test_fast_physics_mirrored_rollouts():
     _check_mirror(*_mirror_errors(env, jax.jit(env.step), jax.random.PRNGKey(7), 3, 5), tol=1e-5)
 
 
+@pytest.mark.slow  # ~30 s on 2 cores; the opt-in support contacts (not the default)
 def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
     """Upside down at rest, head_top 1 mm in the floor (t = 40): the geometric contact
     gives the same contact flags (critic extras) and termination as the solver's force

@@ -35,7 +35,7 @@ import numpy as np
 from symmrl.nets.tying import perm_orbits, symmetrize_map
 from symmrl.symmetry import Rep, SignedPerm, as_rep
 
-__all__ = ["RunningStats", "init_stats", "normalize", "update_stats"]
+__all__ = ["RunningStats", "clip_fractions", "init_stats", "normalize", "update_stats"]
 
 
 @flax.struct.dataclass
@@ -127,3 +127,12 @@ def normalize(
     std = jnp.sqrt(jnp.maximum(stats.var, var_floor))
     y = (x.astype(jnp.float32) - stats.mean) / std
     return jnp.clip(y, -clip, clip)
+
+
+def clip_fractions(stats: RunningStats, x: jax.Array, clip: float = 10.0,
+                   var_floor: float = 1e-8) -> tuple[jax.Array, jax.Array]:
+    """How often `normalize` clips ``x [N, size]``: ``(share of all values, share of the
+    worst coordinate)``, both ``[]``."""
+    std = jnp.sqrt(jnp.maximum(stats.var, var_floor))
+    hit = jnp.abs((x.astype(jnp.float32) - stats.mean) / std) > clip
+    return jnp.mean(hit), jnp.max(jnp.mean(hit, axis=0))

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import optax
 
 from symmrl.nets import make_actor_critic
-from symmrl.normalize import init_stats, normalize, update_stats
+from symmrl.normalize import clip_fractions, init_stats, normalize, update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec, variant_spec
 from symmrl.ppo.gae import gae, normalize_advantages
 from symmrl.ppo.losses import (
@@ -254,11 +254,9 @@ class Trainer:
         metrics["loss/approx_kl_last"] = aux["loss/approx_kl"].reshape(-1)[-1]
         if self.spec.augment:  # the mean behaviour weight of the mirrored samples
             metrics["aug/mirror_weight"] = groups.weight[1:].mean()
-        if cfg.normalize_obs:  # how often the normaliser's clip bites, per coordinate
-            z = (n_obs - state.obs_stats.mean) / jnp.sqrt(jnp.maximum(state.obs_stats.var,
-                                                                      1e-8))
-            metrics["obs/clip_fraction"] = jnp.mean(jnp.abs(z) > cfg.obs_clip)
-            metrics["obs/clip_fraction_max"] = jnp.max(jnp.mean(jnp.abs(z) > cfg.obs_clip, 0))
+        if cfg.normalize_obs:  # how often the normaliser's clip bites (all; worst coordinate)
+            metrics["obs/clip_fraction"], metrics["obs/clip_fraction_max"] = clip_fractions(
+                state.obs_stats, n_obs, cfg.obs_clip)
         metrics.update(episode_stats(tr))
         metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()})
         metrics.update({
