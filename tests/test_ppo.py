@@ -69,16 +69,21 @@ def test_augmentation_changes_loss_and_gradient_of_plain_mlps():
     assert diff > 1e-4
 
 
+def _probe_samples(n=5):
+    """``(obs [n, 6], critic_obs [n, 8], action [n, 2])`` of the probe task's shapes."""
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
+    obs = jax.random.normal(k1, (n, 6))
+    cobs = jnp.concatenate([obs, jax.random.uniform(k2, (n, 2))], -1)
+    return obs, cobs, jax.random.normal(k3, (n, 2))
+
+
 def test_mirrored_old_outputs_are_the_rollout_policy_at_the_mirrored_sample():
     """Element g of `group_batch` holds g·s, g·a and π_old(g·a | g·s), V_old(g·s) of a plain
     MLP (not a copy of the identity's numbers, which differ for it); element e keeps the
     rollout's."""
     plain, aug = _trainers("mlp")
     st = plain.init_seeds(0, 1)
-    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
-    obs = jax.random.normal(k1, (5, 6))
-    cobs = jnp.concatenate([obs, jax.random.uniform(k2, (5, 2))], -1)
-    act = jax.random.normal(k3, (5, 2))
+    obs, cobs, act = _probe_samples()
     policy, value = plain.policy_fn(st.obs_stats), plain.value_fn(st.critic_stats)
     mean, log_std, logp, v = old_outputs(st.params, policy, value, obs, cobs, act)
     flat = Batch(obs, cobs, act, logp, v, mean, log_std, jnp.zeros(5), jnp.zeros(5))
@@ -96,6 +101,34 @@ def test_mirrored_old_outputs_are_the_rollout_policy_at_the_mirrored_sample():
     np.testing.assert_allclose(both.old_value[1], m_v, rtol=1e-6)
     np.testing.assert_allclose(both.old_mean[1], m_mean, rtol=1e-6)
     assert float(jnp.abs(both.old_log_prob[1] - logp).max()) > 1e-3
+
+
+def test_reference_aug_mode_copies_old_outputs_and_mirrors_the_means():
+    """As the reference's ppo_augment.py: the mirrored copy keeps the original sample's
+    log-prob and value, its mean is ρ_A μ and its std |ρ_A| σ, weight 1."""
+    env = make("probe", num_envs=TINY.num_envs)
+    plain = Trainer(env, TINY, "ppo")
+    ref = Trainer(env, dataclasses.replace(TINY, aug_mode="reference"), "aug")
+    st = plain.init_seeds(0, 1)
+    obs, cobs, act = _probe_samples()
+    policy, value = plain.policy_fn(st.obs_stats), plain.value_fn(st.critic_stats)
+    params = jax.tree.map(lambda x: x + 0.3, st.params)  # σ not symmetric: log_std + 0.3
+    params["actor"]["params"]["log_std"] = jnp.array([0.1, -0.4])
+    mean, log_std, logp, v = old_outputs(params, policy, value, obs, cobs, act)
+    flat = Batch(obs, cobs, act, logp, v, mean, log_std, jnp.zeros(5), jnp.zeros(5))
+    g = ref.group_batch(params, policy, value, flat)
+    sym = ref.symmetry
+    np.testing.assert_array_equal(g.obs[1], sym.obs(obs))
+    np.testing.assert_array_equal(g.action[1], sym.action(act))
+    np.testing.assert_array_equal(g.old_log_prob[1], logp)  # copied, not π_old(g·a|g·s)
+    np.testing.assert_array_equal(g.old_value[1], v)
+    np.testing.assert_allclose(g.old_mean[1], sym.action(mean), rtol=1e-6)
+    perm = np.abs(sym.action.elements[1].matrix)
+    np.testing.assert_allclose(g.old_log_std[1], log_std @ perm.T, rtol=1e-6)
+    np.testing.assert_array_equal(g.weight, np.ones((2, 5)))
+    _, _, m_logp, _ = old_outputs(params, policy, value, sym.obs(obs), sym.critic_obs(cobs),
+                                  sym.action(act))
+    assert float(jnp.abs(m_logp - logp).max()) > 1e-3  # the two modes differ for an MLP
 
 
 def test_seeds_are_independent_and_vmapped():

@@ -14,7 +14,6 @@ from symmrl import symmetry as S
 from symmrl.envs import make
 from symmrl.nets import make_actor_critic
 from symmrl.ppo.config import PPOConfig
-from symmrl.ppo.losses import Batch, old_outputs
 from symmrl.ppo.train import Trainer
 
 TINY = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=1,
@@ -110,37 +109,6 @@ def test_normalize_obs_off_feeds_raw_observations():
     raw = on.ac.actor_apply(st.params["actor"], obs)[0]
     np.testing.assert_array_equal(off.policy_fn(stats)(st.params, obs)[0], raw)
     assert float(jnp.abs(on.policy_fn(stats)(st.params, obs)[0] - raw).max()) > 1e-3
-
-
-def test_reference_aug_mode_copies_old_outputs_and_mirrors_the_means():
-    """As the reference's ppo_augment.py: the mirrored copy keeps the original sample's
-    log-prob and value, its mean is ρ_A μ and its std |ρ_A| σ, weight 1."""
-    env = make("probe", num_envs=TINY.num_envs)
-    plain = Trainer(env, TINY, "ppo")
-    ref = Trainer(env, dataclasses.replace(TINY, aug_mode="reference"), "aug")
-    st = plain.init_seeds(0, 1)
-    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
-    obs = jax.random.normal(k1, (5, 6))
-    cobs = jnp.concatenate([obs, jax.random.uniform(k2, (5, 2))], -1)
-    act = jax.random.normal(k3, (5, 2))
-    policy, value = plain.policy_fn(st.obs_stats), plain.value_fn(st.critic_stats)
-    params = jax.tree.map(lambda x: x + 0.3, st.params)  # σ not symmetric: log_std + 0.3
-    params["actor"]["params"]["log_std"] = jnp.array([0.1, -0.4])
-    mean, log_std, logp, v = old_outputs(params, policy, value, obs, cobs, act)
-    flat = Batch(obs, cobs, act, logp, v, mean, log_std, jnp.zeros(5), jnp.zeros(5))
-    g = ref.group_batch(params, policy, value, flat)
-    sym = ref.symmetry
-    np.testing.assert_array_equal(g.obs[1], sym.obs(obs))
-    np.testing.assert_array_equal(g.action[1], sym.action(act))
-    np.testing.assert_array_equal(g.old_log_prob[1], logp)  # copied, not π_old(g·a|g·s)
-    np.testing.assert_array_equal(g.old_value[1], v)
-    np.testing.assert_allclose(g.old_mean[1], sym.action(mean), rtol=1e-6)
-    perm = np.abs(sym.action.elements[1].matrix)
-    np.testing.assert_allclose(g.old_log_std[1], log_std @ perm.T, rtol=1e-6)
-    np.testing.assert_array_equal(g.weight, np.ones((2, 5)))
-    _, _, m_logp, _ = old_outputs(params, policy, value, sym.obs(obs), sym.critic_obs(cobs),
-                                  sym.action(act))
-    assert float(jnp.abs(m_logp - logp).max()) > 1e-3  # the two modes differ for an MLP
 
 
 def test_recipe_diagnostics_are_logged():
