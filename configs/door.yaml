@@ -1,4 +1,4 @@
-# Door pushing, reference hyperparameters (spec §5). The door task is not implemented yet.
+# Door pushing, reference hyperparameters (SymmLoco cyber2_push_door config; docs/deviations.md, PPO). The door task is not implemented yet.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: door
 total_steps: 3932160000    # 20000 iterations x 8192 envs x 24 steps

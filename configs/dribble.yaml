@@ -1,4 +1,4 @@
-# Dribbling (Go1), reference hyperparameters (spec §3.4): 3000 envs, 15000 iterations,
+# Dribbling (Go1), reference hyperparameters (SymmLoco branch dribbling, dribblebot configs): 3000 envs, 15000 iterations,
 # lr 5e-5. The adaptation module [256, 128] is not modelled here yet; task not implemented yet.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: dribble

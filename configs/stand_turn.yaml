@@ -1,4 +1,4 @@
-# Stand turning, reference hyperparameters (spec §5): rsl_rl PPO on SymmLoco.
+# Stand turning, reference hyperparameters (SymmLoco cyber2_stand_dance config): rsl_rl PPO.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: stand_turn
 total_steps: 5898240000    # 30000 iterations x 8192 envs x 24 steps

@@ -1,4 +1,4 @@
-"""stand_turn: layout vs spec §4, reset, mirror, curricula, PD law replay, mirrored
+"""stand_turn: layout vs the reference observation layout (docs/deviations.md), reset, mirror, curricula, PD law replay, mirrored
 rollouts. MJX jit on CPU costs ~15 s–2 min per distinct function, so the pure-env
 rollouts share one jitted step and the VecEnv tests one jitted rollout."""
 

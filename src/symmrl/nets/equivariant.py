@@ -11,7 +11,7 @@ f(ρ_in x) = ρ_out f(x) holds for *every* θ, not only at init, up to float rou
   next to a batch matmul; its backward is a segment sum into θ;
 * a dense export is just the built kernel (`export_dense`).
 
-Alternatives rejected (see shared/spec/symmetry-landscape.md §3): Reynolds projection
+Alternatives rejected: Reynolds projection
 stores 2× the DoF; isotypic bases need a basis change around every activation; the
 explicit two-stream form is C2-only. Hidden layers carry ``width/|G|`` copies of the
 regular representation, a pure permutation, so pointwise activations commute with it.
