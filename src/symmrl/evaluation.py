@@ -29,7 +29,7 @@ import numpy as np
 
 from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
 
-__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "flat_summary", "settle_seconds"]
+__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "settle_seconds"]
 
 
 def settle_seconds(settings: Any) -> float:
@@ -129,8 +129,8 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
       compiled: a dict to cache the jitted collectors in (reused across calls).
 
     Returns:
-      ``{"per_seed": {condition: [metrics per seed]}, "summary": {condition or
-      "rsi/<a>-<b>": {metric: {mean, std, n}}}}``.
+      ``{"per_seed": {row: [metrics per seed]}, "summary": {row: {metric: {mean, std,
+      n}}}}``, one row per condition and one per mirror pair (`EvalProtocol.rsi_row`).
     """
     settings = protocol.settings() if settings is None else settings
     settle = settle_seconds(settings)
@@ -138,29 +138,28 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
     idx = {k: i for i, k in enumerate(protocol.metrics)}
     per: dict[str, list[dict[str, float]]] = {}
     for name, overrides in protocol.conditions(settings, run or {}).items():
-        env = make_env(overrides)
-        dt = float(getattr(env.unwrapped, "dt", 1.0))
-        steps = int(round(settle / dt)) if dt > 0 else 0
-        ck = (name, episodes, discard, steps)
-        if ck not in compiled:
-            compiled[ck] = jax.jit(lambda p, k, env=env, steps=steps: collect(
+        ck = (name, episodes, discard, settle)
+        if ck not in compiled:  # the env and its collector, built once per condition
+            env = make_env(overrides)
+            dt = float(getattr(env.unwrapped, "dt", 1.0))
+            steps = int(round(settle / dt)) if dt > 0 else 0
+            compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps: collect(
                 env, policy, p, k, metrics=protocol.metrics, episodes=episodes,
-                discard=discard, settle_steps=steps))
+                discard=discard, settle_steps=steps)))
+        dt, run_condition = compiled[ck]
         per[name] = []
         for s in range(seeds):
-            rec = jax.device_get(compiled[ck](_seed_params(params, seeds, s),
-                                              jax.random.PRNGKey(seed + s)))
+            rec = jax.device_get(run_condition(_seed_params(params, seeds, s),
+                                               jax.random.PRNGKey(seed + s)))
             out = protocol.reduce(settings, rec, idx, dt)
             per[name].append(out)
             if progress is not None:
                 shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items())
                 progress(f"{name} seed {s}: {shown}")
-    summary: dict[str, Any] = {n: _summarise(ms) for n, ms in per.items()}
-    for a, b in protocol.mirror_pairs:
-        summary[protocol.rsi_row(a, b)] = _summarise([
-            {k: rsi(mb[k], ma[k]) for k in protocol.rsi_keys}
-            for ma, mb in zip(per[a], per[b], strict=True)])
-    return {"per_seed": per, "summary": summary}
+    for a, b in protocol.mirror_pairs:  # per seed, like the conditions
+        per[protocol.rsi_row(a, b)] = [{k: rsi(mb[k], ma[k]) for k in protocol.rsi_keys}
+                                       for ma, mb in zip(per[a], per[b], strict=True)]
+    return {"per_seed": per, "summary": {n: _summarise(ms) for n, ms in per.items()}}
 
 
 def _summarise(ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
@@ -208,20 +207,6 @@ class TrainEvaluator:
                                 settings=self.settings, run=self.run, seeds=self.seeds,
                                 episodes=self.episodes, discard=self.discard,
                                 compiled=self._compiled)
-        per = res["per_seed"]
-        out: dict[str, list[float]] = {}
-        for c, ms in per.items():
-            for s_ms in ms:
-                for k, v in s_ms.items():
-                    out.setdefault(f"eval/{c}/{k}", []).append(v)
-        for a, b in self.protocol.mirror_pairs:
-            pre = self.protocol.rsi_row(a, b)
-            for k in self.protocol.rsi_keys:
-                out[f"eval/{pre}/{k}"] = [rsi(mb[k], ma[k])
-                                          for ma, mb in zip(per[a], per[b], strict=True)]
-        return {k: np.asarray(v, np.float64) for k, v in out.items()}
+        return {f"eval/{row}/{k}": np.asarray([m[k] for m in ms], np.float64)
+                for row, ms in res["per_seed"].items() for k in ms[0]}
 
-
-def flat_summary(summary: Mapping[str, Mapping[str, Mapping[str, float]]]) -> dict[str, float]:
-    """``{"<condition>/<metric>": mean}`` (for logging)."""
-    return {f"{c}/{k}": v["mean"] for c, ms in summary.items() for k, v in ms.items()}

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes
 
 __all__ = ["METRICS", "PROTOCOL", "StandTurnEval", "conditions", "reduce"]
 
@@ -91,10 +91,7 @@ def reduce(s: StandTurnEval, rec: EpisodeRecords, idx: Mapping[str, int],
             "upright_frac": sums[..., idx["eval/upright"]] / steps,
             "terminated_frac": np.asarray(rec.terminated, np.float64),
         }
-    out = {}
-    for k, v in per.items():
-        ok = valid & np.isfinite(v)
-        out[k] = float(v[ok].mean()) if ok.any() else math.nan
+    out = {k: mean_over_episodes(rec, v) for k, v in per.items()}
     out["episodes"] = float(valid.sum())
     out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
     return out
