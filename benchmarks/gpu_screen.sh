@@ -9,14 +9,19 @@
 #   TIME_LIMIT=450 bash benchmarks/gpu_screen.sh benchmarks/screens/FILE.txt
 # TIME_LIMIT: each run's --time-limit (it saves, and a second call on a still-warm machine
 # resumes it up to its --total-steps). RUNS (default /tmp/runs_screen): outside the carried
-# tree, so a later call on the same machine finds the runs.
+# tree, so a later call on the same machine finds the runs. PACK_CHECKPOINTS=1 packs the
+# checkpoints too, so that a run can resume on a fresh machine (carry the unpacked RUNS and
+# point RUNS at it). EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
+# GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
+# is written to RUNS/NAME/exit_code.
 set -u
 file=$1
 out=${OUT:-.}
 runs=${RUNS:-/tmp/runs_screen}
 mkdir -p "$runs"
-pack() { tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"; }
-pids=()
+excl=(--exclude=checkpoints); [ "${PACK_CHECKPOINTS:-0}" = 1 ] && excl=()
+pack() { tar czf "$out/screen.tgz" "${excl[@]}" -C "$(dirname "$runs")" "$(basename "$runs")"; }
+pids=(); dirs=()
 while IFS= read -r line; do
   [[ -z "${line// }" || "$line" == \#* ]] && continue
   name=$(echo "${line%%|*}" | xargs); flags=${line#*|}
@@ -31,9 +36,9 @@ while IFS= read -r line; do
     args=(--out "$runs" --name "$name" --no-progress --checkpoint-every 100 $flags)
   fi
   echo "== $name: ${args[*]}"
-  python3 -m symmrl.train "${args[@]}" ${TIME_LIMIT:+--time-limit $TIME_LIMIT} \
-    > "$out/screen_$name.log" 2>&1 &
-  pids+=($!)
+  ( python3 -m symmrl.train "${args[@]}" ${TIME_LIMIT:+--time-limit $TIME_LIMIT} \
+      > "$out/screen_$name.log" 2>&1; echo $? > "$dir.exit_code" ) &
+  pids+=($!); dirs+=("$dir")
 done < "$file"
 t0=$(date +%s)
 while :; do
@@ -44,5 +49,14 @@ while :; do
   [ "$alive" -eq 0 ] && break
   sleep "${PRINT_EVERY:-60}"
 done
+for d in "${dirs[@]}"; do [ -f "$d.exit_code" ] && mv "$d.exit_code" "$d/exit_code"; done
+if [ "${EVAL:-0}" = 1 ]; then
+  for d in "${dirs[@]}"; do
+    if [ "$(cat "$d/exit_code" 2>/dev/null)" = 0 ] && [ ! -f "$d/eval.json" ]; then
+      echo "== eval $(basename "$d")"; python3 -m symmrl.eval --run "$d" 2>&1 | tail -n 30
+      pack
+    fi
+  done
+fi
 for n in "$out"/screen_*.log; do echo "== $n"; grep -v "^\s*$" "$n" | tail -n 2; done
 nvidia-smi --query-gpu=name --format=csv,noheader
