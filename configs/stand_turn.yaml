@@ -1,10 +1,14 @@
-# Stand turning, reference hyperparameters (SymmLoco cyber2_stand_dance config): rsl_rl PPO.
+# Stand turning, symmrl's recipe: the reference's rsl_rl PPO hyperparameters (SymmLoco
+# cyber2_stand_dance config) with a smaller initial action std (0.5; the reference: 1.0,
+# docs/deviations.md §33) and 300M steps instead of 5.9B. eqic on the reference physics
+# reached a settled heading error of 0.144 rad at 256M steps (paper: 0.254; 2000 envs x
+# 10 episodes; docs/benchmarks.md, session 9). stand_turn_reference.yaml is the reference.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: stand_turn
-total_steps: 5898240000    # 30000 iterations x 8192 envs x 24 steps
+total_steps: 300000000     # the reference: 5898240000 (30000 iterations x 8192 x 24)
 seed: 13
 updates_per_call: 10
-checkpoint_every: 500
+checkpoint_every: 100      # every 19.7M steps (a crash loses at most ~40 s on an H200)
 ppo:
   num_envs: 8192
   num_steps: 24
@@ -26,5 +30,5 @@ ppo:
   actor_hidden: [512, 256, 128]
   critic_hidden: [512, 256, 128]
   activation: elu
-  init_std: 1.0
+  init_std: 0.5             # the reference: 1.0 (§33)
 env: {}

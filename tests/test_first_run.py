@@ -37,15 +37,30 @@ def test_cpu_defaults_are_a_small_first_run():
     cfg, _, note = train._parse(["--task", "stand_turn", "--variant", "eqic"])
     assert cfg.ppo.num_envs == 64 and cfg.num_updates == 100 and cfg.checkpoint_every == 50
     assert cfg.total_steps == 100 * 64 * 24
-    assert "64 envs" in note and "--config stand_turn" in note and "5,898,240,000" in note
+    # the full run it names is the task's preset (configs/stand_turn.yaml), not the reference
+    assert "64 envs" in note and "--config stand_turn" in note and "300,000,000" in note
+    assert cfg.ppo.init_std == 0.5
     # a flag keeps its say; the run length follows the given batch
     cfg, _, note = train._parse(["--task", "probe", "--num-envs", "8"])
     assert cfg.ppo.num_envs == 8 and cfg.total_steps == 100 * 8 * 24 and "envs" not in note
     cfg, _, note = train._parse(["--task", "probe", "--total-steps", "3072"])
     assert cfg.total_steps == 3072 and "--total-steps" not in note
     # a preset is an explicit choice: the full reference run, and no note
-    cfg, _, note = train._parse(["--config", "stand_turn"])
+    cfg, _, note = train._parse(["--config", "stand_turn_reference"])
     assert cfg.ppo.num_envs == 8192 and cfg.total_steps == 5898240000 and note is None
+
+
+def test_gpu_defaults_are_the_tasks_preset(monkeypatch):
+    monkeypatch.setattr(train, "_platform", lambda: "gpu")
+    cfg, _, note = train._parse(["--task", "stand_turn", "--variant", "eqic"])
+    assert cfg.total_steps == 300_000_000 and cfg.checkpoint_every == 100
+    assert cfg.ppo.num_envs == 8192 and cfg.ppo.init_std == 0.5 and cfg.variant == "eqic"
+    assert "--config stand_turn" in note
+    # a flag still wins over the preset, and --config another preset replaces it
+    cfg, _, _ = train._parse(["--task", "stand_turn", "--total-steps", "1000000"])
+    assert cfg.total_steps == 1_000_000 and cfg.ppo.init_std == 0.5
+    cfg, _, note = train._parse(["--config", "stand_turn_reference"])
+    assert cfg.ppo.init_std == 1.0 and note is None
 
 
 def test_config_finds_a_preset_by_name_and_lists_them(capsys):

@@ -6,10 +6,11 @@ Examples::
   python -m symmrl.train --task probe --variant aug --config probe --seeds 3
   python -m symmrl.train --resume runs/probe-aug-s13-20250101-120000 --total-steps 200000
 
-Settings are resolved as: dataclass defaults (reference stand-turning values; on a CPU a
-small first run instead, see `cpu_first_run`) < the YAML preset (``--config``, a shipped
-preset by name or a file; or, when resuming, the run's own ``config.yaml``) < command-line
-flags. The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
+Settings are resolved as: dataclass defaults (reference stand-turning values) < the YAML
+preset (``--config``, a shipped preset by name or a file; without it the task's own
+preset, e.g. ``configs/stand_turn.yaml``; when resuming, the run's own ``config.yaml``) <
+command-line flags. On a CPU, without ``--config`` or ``--resume``, the preset is shrunk
+to a small first run (see `cpu_first_run`). The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
 (TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
 and, at the end, ``policy/`` (normaliser + actor parameters, dense export for eqic).
 ``--time-limit SECONDS``, SIGTERM or Ctrl-C stop at the next host call and still write
@@ -143,15 +144,24 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
         base = load_yaml_config(path)
     elif known.config:
         base = load_yaml_config(assets.preset(known.config, listed=_presets()))
-    elif not known.distributed and _platform() == "cpu":
-        base, note = cpu_first_run(base, known)
+    else:
+        # without --config, a task's shipped preset of the same name is the default (the
+        # task's tuned recipe, e.g. configs/stand_turn.yaml); on a CPU, shrunk to a first run
+        task = known.task or base.task
+        if task in _presets():
+            base = load_yaml_config(assets.preset(task))
+            note = f"settings: the task's preset (--config {task}); --config NAME picks another"
+        if not known.distributed and _platform() == "cpu":
+            base, cpu_note = cpu_first_run(base, known)
+            note = cpu_note or note
     description = (
         f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\npresets (--config NAME): "
         f"{', '.join(_presets())}.\n\nvariants: ppo (MLP actor-critic), aug (MLPs + "
         "minibatches augmented with their mirror images), eqic (equivariant actor with tied "
         "std, invariant critic).\n\nOn a CPU without --config or --resume the defaults are a "
         f"small first run ({CPU_FIRST_RUN['num_envs']} envs, {CPU_FIRST_RUN['updates']} "
-        "updates); --config stand_turn gives the full reference run.\n\n" + EXIT_CODES + ".\n\n"
+        "updates); --config stand_turn gives the full run (the task's preset), --config "
+        "stand_turn_reference the reference's 5.9e9 steps.\n\n" + EXIT_CODES + ".\n\n"
         + cli.task_help(known.task or base.task)
     )
     args = tyro.cli(TrainCLI, args=argv, description=description,
