@@ -17,6 +17,7 @@ from symmrl.envs.legged.dr import (
     apply_dr,
     default_float,
     motor_from_uniform,
+    motor_uniforms,
     physx_friction,
     sample_dr,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "heading",
     "init_delay",
     "motor_from_uniform",
+    "motor_uniforms",
     "physics_step",
     "physx_friction",
     "push",

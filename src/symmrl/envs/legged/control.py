@@ -1,8 +1,8 @@
 """Control: the per-substep PD loop with the reference's action delay, and pushes.
 
-The actuators are MuJoCo ``<position>`` servos (`symmrl.envs.robots.base`), so
-``ctrl`` is the joint target of the delayed action and MuJoCo evaluates the PD law at
-every substep. The delay is the reference's (SymmLoco's ``legged_robot.py``: a
+The robot's actuator hook (`symmrl.envs.robots.actuator`) turns the joint target of the
+delayed action into ``ctrl``: for the default `PDServo`, ``ctrl`` is the target and the
+MuJoCo ``<position>`` servos evaluate the PD law at every substep. The delay is the reference's (SymmLoco's ``legged_robot.py``: a
 7-deep action buffer, a per-leg lag of 6 substeps in swing and 1 in stance, growing by
 at most 1 per substep).
 """
@@ -26,9 +26,9 @@ def delay_info_spec(robot: Robot) -> InfoSpec:
 
 
 def init_delay(robot: Robot, q: jax.Array) -> dict[str, jax.Array]:
-    """Delay state at reset: the buffer filled with the action whose targets are ``q``,
-    and stance lags."""
-    a = robot.action_for_targets(q)
+    """Delay state at reset: the buffer filled with the action whose targets are ``q``
+    (``robot.delay.fill == "targets"``) or zeros (``"zero"``), and stance lags."""
+    a = robot.action_for_targets(q) if robot.delay.fill == "targets" else jnp.zeros_like(q)
     return {"buf": jnp.tile(a[None], (robot.delay.depth, 1)),
             "lag": jnp.full((robot.num_joints,), robot.delay.lag_stance, jnp.int32)}
 
@@ -54,40 +54,50 @@ def delay_push(robot: Robot, delay: dict, action: jax.Array, feet_z: jax.Array,
 
 
 def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Array,
-                 delay: dict, motor: dict, feet_z: jax.Array, ids: RobotIds):
+                 delay: dict, motor: dict, feet_z: jax.Array, ids: RobotIds,
+                 actuator: dict | None = None):
     """Runs the ``robot.n_substeps`` substeps of one policy step with the delayed PD law.
 
-    ``ctrl`` is the joint *target* ``q0 + action_scale·a_delayed`` and each ``mjx.step``
-    evaluates ``τ = clip(Kp kp_f (target − q) − Kd kd_f q̇, ±limit)`` with that
-    substep's q, q̇ (``actuator_force``); ``implicitfast`` integrates the kv term
-    implicitly.
+    With the default actuator (`PDServo`), ``ctrl`` is the joint *target* ``q0 +
+    action_scales·a_delayed`` (+ the motor offset) and each ``mjx.step`` evaluates ``τ =
+    clip(Kp kp_f (target − q) − Kd kd_f q̇, ±limit)`` with that substep's q, q̇
+    (``actuator_force``); ``implicitfast`` integrates the kv term implicitly. Another
+    ``robot.actuator`` sets ``ctrl`` its own way (`symmrl.envs.robots.actuator`).
 
     Args:
-      model: this env's (randomized) model; the gains of ``motor`` are written here.
+      model: this env's (randomized) model; the actuator's gains are written here.
       data: physics state.
-      action: ``[J]`` policy action. delay: `init_delay` state. motor: gain factors.
+      action: ``[J]`` policy action. delay: `init_delay` state. motor: motor factors
+        (`symmrl.envs.legged.motor_from_uniform`).
       feet_z: ``[L]`` foot heights known before the first substep (MJX computes body
         positions at the start of each ``mjx.step``, so they lag the state by one substep).
+      actuator: the actuator's state (``info["actuator"]``); None for a stateless one.
 
     Returns:
       (data, delay, feet_z, aux) with aux = {"tau": last substep torques [J],
-      "pos_power": Σ_substeps Σ_joints relu(τ·q̇) [], "applied": last applied action}.
+      "pos_power": Σ_substeps Σ_joints relu(τ·q̇) [], "applied": last applied action,
+      "actuator": the actuator's new state (None for a stateless one)}.
     """
-    model = robot.set_pd_gains(model, motor["kp_f"], motor["kd_f"])
+    act = robot.actuator
+    model = act.prepare(robot, model, motor)
+    state0 = {} if actuator is None else actuator
 
     def sub(carry, _):
-        d, dl, fz = carry
+        d, dl, fz, st = carry
         dl, applied = delay_push(robot, dl, action, fz)
         qd = d.qvel[ids.dadr]
-        d = mjx.step(model, d.replace(ctrl=robot.joint_targets(applied)))
-        tau = d.actuator_force  # the PD law at this substep's (q, q̇), clipped
+        st, ctrl = act.control(robot, st, robot.joint_targets(applied), d.qpos[ids.qadr], qd,
+                               motor)
+        d = mjx.step(model, d.replace(ctrl=ctrl))
+        tau = d.actuator_force  # the law at this substep's (q, q̇), clipped
         fz = d.xpos[ids.feet, 2]
-        return (d, dl, fz), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
+        return (d, dl, fz, st), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
 
-    (data, delay, feet_z), (tau, power, applied) = jax.lax.scan(
-        sub, (data, delay, feet_z), None, length=robot.n_substeps)
+    (data, delay, feet_z, state), (tau, power, applied) = jax.lax.scan(
+        sub, (data, delay, feet_z, state0), None, length=robot.n_substeps)
     return data, delay, feet_z, {"tau": tau[-1], "pos_power": jnp.sum(power),
-                                 "applied": applied[-1]}
+                                 "applied": applied[-1],
+                                 "actuator": None if actuator is None else state}
 
 
 def push(u: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:

@@ -3,7 +3,8 @@ one env (written with `with_params`: "vmap over the model").
 
 Per env "at creation" (``info["dr"]``, kept across auto-resets): robot friction,
 restitution, trunk mass and COM, link masses, joint damping and friction; at every
-reset (``info["motor"]``): the PD gain factors. The ranges are a `DRConfig` (the
+reset (``info["motor"]``): the PD gain factors (and the motor strength and offsets,
+where the robot's ranges set them). The ranges are a `DRConfig` (the
 robot's by default, `Robot.dr`); the scheme is the reference's (SymmLoco, legged_gym's
 ``_process_rigid_shape_props`` / ``_process_rigid_body_props`` / ``_process_dof_props``).
 """
@@ -76,20 +77,49 @@ def sample_dr(key: jax.Array, cfg: DRConfig, n_joints: int,
     return {**out, "com": com, "link_mass": link}
 
 
-def motor_info_spec(robot: Robot) -> InfoSpec:
+def motor_info_spec(robot: Robot, cfg: DRConfig | None = None) -> InfoSpec:
+    """The mirror on `motor_from_uniform`'s dict (``cfg``: which optional entries exist)."""
     joints = robot.joint_perm_rep
-    return InfoSpec((InfoTerm("kp_f", joints, "[J] Kp factors"),
-                     InfoTerm("kd_f", joints, "[J] Kd factors")))
+    terms = [InfoTerm("kp_f", joints, "[J] Kp factors"),
+             InfoTerm("kd_f", joints, "[J] Kd factors")]
+    if cfg is not None and cfg.motor_strength is not None:
+        terms.append(InfoTerm("strength", None, "motor strength (scales Kp and Kd)"))
+    if cfg is not None and cfg.motor_offset is not None:
+        terms.append(InfoTerm("offset", robot.joint_rep, "[J] motor offsets, added to the "
+                              "target (a joint angle: the hips' sign flips)"))
+    return InfoSpec(tuple(terms))
 
 
-def motor_from_uniform(u: jax.Array, cfg: DRConfig, randomize: bool) -> dict[str, jax.Array]:
-    """PD gain factors ``kp_f``, ``kd_f`` ``[J]`` from ``u[2J]`` ~ U(0, 1) (ones when
-    ``randomize`` is False); a task draws them with its other reset uniforms."""
-    n = u.shape[0] // 2
+def motor_uniforms(cfg: DRConfig, n_joints: int) -> int:
+    """How many U(0, 1) draws `motor_from_uniform` consumes."""
+    return (2 * n_joints + (cfg.motor_strength is not None)
+            + n_joints * (cfg.motor_offset is not None))
+
+
+def motor_from_uniform(u: jax.Array, cfg: DRConfig, randomize: bool,
+                       n_joints: int | None = None) -> dict[str, jax.Array]:
+    """Motor factors from ``u[motor_uniforms(cfg, J)]`` ~ U(0, 1); a task draws them with
+    its other reset uniforms.
+
+    Returns ``kp_f``, ``kd_f`` ``[J]`` (ones when ``randomize`` is False), and where the
+    ranges are set, ``strength`` ``[]`` (1) and ``offset`` ``[J]`` (0). ``n_joints``
+    defaults to ``len(u) // 2`` (no strength or offset).
+    """
+    n = u.shape[0] // 2 if n_joints is None else n_joints
     if not randomize:
-        return {"kp_f": jnp.ones(n, u.dtype), "kd_f": jnp.ones(n, u.dtype)}
-    (a, b), (c, d) = cfg.kp_factor, cfg.kd_factor
-    return {"kp_f": a + (b - a) * u[:n], "kd_f": c + (d - c) * u[n:2 * n]}
+        out = {"kp_f": jnp.ones(n, u.dtype), "kd_f": jnp.ones(n, u.dtype)}
+    else:
+        (a, b), (c, d) = cfg.kp_factor, cfg.kd_factor
+        out = {"kp_f": a + (b - a) * u[:n], "kd_f": c + (d - c) * u[n:2 * n]}
+    i = 2 * n
+    if cfg.motor_strength is not None:
+        lo, hi = cfg.motor_strength
+        out["strength"] = (lo + (hi - lo) * u[i]) if randomize else jnp.ones((), u.dtype)
+        i += 1
+    if cfg.motor_offset is not None:
+        lo, hi = cfg.motor_offset
+        out["offset"] = (lo + (hi - lo) * u[i:i + n]) if randomize else jnp.zeros(n, u.dtype)
+    return out
 
 
 def physx_friction(mu_robot, mu_floor):

@@ -34,6 +34,7 @@ from symmrl.envs.legged.dr import (
     dr_info_spec,
     motor_from_uniform,
     motor_info_spec,
+    motor_uniforms,
     sample_dr,
 )
 from symmrl.envs.legged.geometry import heading
@@ -67,6 +68,8 @@ class Simulated(NamedTuple):
     """``[J]`` the last substep's torques"""
     pos_power: jax.Array
     """Σ_substeps Σ_joints relu(τ·q̇)"""
+    applied: jax.Array | None = None
+    """``[J]`` the delayed action the last substep applied"""
 
 
 class Kinematics(NamedTuple):
@@ -100,7 +103,8 @@ class LeggedEnv(Env):
       mj_model, mjx_model: the model with the physics settings applied.
       dt: the policy period, s.
       legged_info: the `InfoSpec` of the machinery's info entries (dr, motor, delay,
-        feet_z); a task's ``info_spec`` adds its own to it.
+        feet_z, and actuator for an actuator with state); a task's ``info_spec`` adds its
+        own to it.
     """
 
     info_spec: InfoSpec
@@ -135,12 +139,20 @@ class LeggedEnv(Env):
         self._data0 = mjx.make_data(self.mjx_model)
         self.dt = robot.ctrl_dt
         self._push = randomize and config.push
+        # other free bodies of the scene (a ball): the mirror acts on them as on the root
+        free = [j for j in range(mj.njnt) if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+                and mj.jnt_bodyid[j] != ids.trunk]
+        self._free_objects = tuple((int(mj.jnt_qposadr[j]), int(mj.jnt_dofadr[j])) for j in free)
+        act_spec = robot.actuator.info_spec(robot)
+        self._actuator_state = bool(act_spec.terms)
         self.legged_info = InfoSpec((
             InfoTerm("dr", dr_info_spec(robot), "per-env DR parameters (kept across resets)"),
-            InfoTerm("motor", motor_info_spec(robot), "PD gain factors (drawn every reset)"),
+            InfoTerm("motor", motor_info_spec(robot, config.dr),
+                     "motor factors: PD gains, strength, offsets (drawn every reset)"),
             InfoTerm("delay", delay_info_spec(robot), "the action delay's state"),
             InfoTerm("feet_z", robot.leg_rep, "[L] foot heights before the next substep"),
-        ))
+        ) + ((InfoTerm("actuator", act_spec, "the actuator model's state"),)
+             if self._actuator_state else ()))
 
     action_size = property(lambda self: self.robot.num_joints)
 
@@ -157,8 +169,9 @@ class LeggedEnv(Env):
     # ------------------------------------------------------------------ reset
     @property
     def reset_uniforms(self) -> int:
-        """U(0, 1) draws `reset_state` consumes: joints, velocities, gain factors."""
-        return self.robot.num_joints + self.mj_model.nv + 2 * self.robot.num_joints
+        """U(0, 1) draws `reset_state` consumes: joints, velocities, motor factors."""
+        nj = self.robot.num_joints
+        return nj + self.mj_model.nv + motor_uniforms(self.config.dr, nj)
 
     def reset_state(self, k_dr: jax.Array, u: jax.Array, pose, base_z: float):
         """The physics state and the machinery's info at an episode start.
@@ -166,24 +179,27 @@ class LeggedEnv(Env):
         Args:
           k_dr: key of the DR parameters (`sample_dr`; midpoints without randomize).
           u: ``[n]`` U(0, 1) draws, ``n >= reset_uniforms``: joints U(pose ± 0.1), all
-            velocities U(±0.1), gain factors; the rest is returned for the task.
+            velocities U(±0.1), motor factors; the rest is returned for the task.
           pose: ``[J]`` joint angles; base_z: the base height, upright.
 
         Returns:
           ``(data, info, rest)``: ``data`` the cached `mjx.make_data` template with qpos,
-          qvel replaced (no `mjx.forward`: reset stays cheap), ``info`` the `legged_info`
-          entries, ``rest`` the unused draws.
+          qvel replaced (no `mjx.forward`: reset stays cheap; other free bodies at the
+          model's ``qpos0``), ``info`` the `legged_info` entries, ``rest`` the unused draws.
         """
         nj, nv = self.robot.num_joints, self.mj_model.nv
-        u_q, u_qd, u_motor, rest = jnp.split(u, np.cumsum([nj, nv, 2 * nj]))
+        n_motor = motor_uniforms(self.config.dr, nj)
+        u_q, u_qd, u_motor, rest = jnp.split(u, np.cumsum([nj, nv, n_motor]))
         q = jnp.asarray(pose) + RESET_NOISE * (2.0 * u_q - 1.0)
-        qpos0 = np.zeros(self.mj_model.nq)
-        qpos0[2], qpos0[3] = base_z, 1.0
+        qpos0 = np.array(self.mj_model.qpos0)
+        qpos0[0:7] = (0.0, 0.0, base_z, 1.0, 0.0, 0.0, 0.0)
         qpos = jnp.asarray(qpos0).at[self.ids.qadr].set(q)
         qvel = RESET_NOISE * (2.0 * u_qd - 1.0)
         info = {"dr": sample_dr(k_dr, self.config.dr, nj, self.randomize),
-                "motor": motor_from_uniform(u_motor, self.config.dr, self.randomize),
+                "motor": motor_from_uniform(u_motor, self.config.dr, self.randomize, nj),
                 "delay": init_delay(self.robot, q), "feet_z": jnp.zeros(len(self.robot.legs))}
+        if self._actuator_state:
+            info["actuator"] = self.robot.actuator.init_state(self.robot)
         return self._data0.replace(qpos=qpos, qvel=qvel), info, rest
 
     def carry_over(self, old: State, new: State) -> State:
@@ -209,9 +225,12 @@ class LeggedEnv(Env):
         model = self.model(info)
         data, delay, feet_z, aux = physics_step(self.robot, model, state.data, a,
                                                 info["delay"], info["motor"], info["feet_z"],
-                                                self.ids)
-        return Simulated(a, q_pre, model, data, {"delay": delay, "feet_z": feet_z},
-                         aux["tau"], aux["pos_power"])
+                                                self.ids, info.get("actuator"))
+        new = {"delay": delay, "feet_z": feet_z}
+        if self._actuator_state:
+            new["actuator"] = aux["actuator"]
+        return Simulated(a, q_pre, model, data, new, aux["tau"], aux["pos_power"],
+                         aux["applied"])
 
     def contacts(self, model: mjx.Model, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
         """``(force [T, 3], |force| [T])`` on each of the robot's contact bodies (last
@@ -257,19 +276,25 @@ class LeggedEnv(Env):
         """The mirror image (y → −y) of an unbatched state.
 
         Physics: qpos, qvel, qacc_warmstart mirrored with the robot's root and joint
-        representations; other ``data`` fields are derived and recomputed by the next
+        representations (other free bodies, e.g. a ball, with the root's); other ``data`` fields are derived and recomputed by the next
         ``mjx.step`` (nothing in `step` reads them before). Observations: the env's own
         frame and critic reps (a wrapper mirrors its stacked history and final
         observations itself). Info: every entry of ``info_spec``.
         """
         r, ids, d = self.robot, self.ids, state.data
 
-        def mir(x, root, adr):
-            return x.at[:root.size].set(root(x[:root.size])).at[adr].set(r.joint_rep(x[adr]))
+        def mir(x, root, adr, objects):
+            x = x.at[:root.size].set(root(x[:root.size])).at[adr].set(r.joint_rep(x[adr]))
+            for i in objects:
+                x = x.at[i:i + root.size].set(root(x[i:i + root.size]))
+            return x
 
-        data = d.replace(qpos=mir(d.qpos, r.root_qpos_rep, ids.qadr),
-                         qvel=mir(d.qvel, r.root_qvel_rep, ids.dadr),
-                         qacc_warmstart=mir(d.qacc_warmstart, r.root_qvel_rep, ids.dadr))
+        qpos_objects = [q for q, _ in self._free_objects]
+        dof_objects = [v for _, v in self._free_objects]
+        data = d.replace(qpos=mir(d.qpos, r.root_qpos_rep, ids.qadr, qpos_objects),
+                         qvel=mir(d.qvel, r.root_qvel_rep, ids.dadr, dof_objects),
+                         qacc_warmstart=mir(d.qacc_warmstart, r.root_qvel_rep, ids.dadr,
+                                            dof_objects))
         sym = self.symmetry
         return state.replace(data=data, obs=sym.obs(state.obs),
                              critic_obs=sym.critic_obs(state.critic_obs),

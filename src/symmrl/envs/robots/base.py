@@ -10,9 +10,11 @@ scene, that the model is mirror symmetric with exactly the declared representati
 (`symmrl.envs.mirror_check.check_mirror`).
 
 Actuation is MuJoCo ``<position>`` servos: ``ctrl`` is the joint target
-``q0 + action_scale · a``, and MuJoCo evaluates ``τ = clip(Kp kp_f (target − q) −
-Kd kd_f q̇, ±torque_limit)`` at every physics substep (`Robot.pd_torque` is that law;
-`Robot.set_pd_gains` writes the per-joint gain factors into an ``mjx.Model``).
+``q0 + action_scale · a`` (per joint, `Robot.action_scales`), and MuJoCo evaluates ``τ =
+clip(Kp kp_f (target − q) − Kd kd_f q̇, ±torque_limit)`` at every physics substep
+(`Robot.pd_torque` is that law; `Robot.set_pd_gains` writes the per-joint gain factors
+into an ``mjx.Model``). `Robot.actuator` is the hook that turns targets into ``ctrl``
+(`symmrl.envs.robots.actuator`: the PD servos, or a learned actuator model).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import mujoco
 import numpy as np
 
 from symmrl.envs.robots import asset_path
+from symmrl.envs.robots.actuator import Actuator, PDServo
 from symmrl.symmetry import SignedPerm
 
 __all__ = ["ActionDelay", "DRConfig", "Robot"]
@@ -63,6 +66,12 @@ class DRConfig:
     """per-joint Kd factor, resampled at every reset"""
     floor_friction: float
     """the floor's own friction coefficient (PhysX-averaged with the robot's)"""
+    motor_strength: tuple[float, float] | None = None
+    """motor strength s ~ U(range), one per env, drawn with the gain factors: scales the
+    torque (Kp and Kd); None: not drawn (1)"""
+    motor_offset: tuple[float, float] | None = None
+    """per-joint motor offset ~ U(range), rad, drawn with the gain factors: added to the
+    PD target; None: not drawn (0)"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +86,13 @@ class ActionDelay:
     depth: int
     lag_swing: int
     lag_stance: int
+    fill: str = "targets"
+    """the buffer at reset: ``"targets"``, the action whose targets are the reset q (the
+    CyberDog2 reference); ``"zero"``, zeros (the Go1 reference)"""
+
+    def __post_init__(self):
+        if self.fill not in ("targets", "zero"):
+            raise ValueError(f"ActionDelay.fill must be 'targets' or 'zero', got {self.fill!r}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -113,6 +129,8 @@ class Robot:
     poses: Mapping[str, tuple[float, ...]]
     """named joint poses (e.g. the initial 'sit' pose), rad"""
     action_scale: float
+    action_scale_factors: tuple[float, ...] | None = None
+    """per-joint factors on action_scale (Go1: 0.5 on the hips); None: all 1"""
     kp: float
     kd: float
     torque_limit: float
@@ -137,6 +155,9 @@ class Robot:
     """the robot's domain-randomization ranges"""
     physics: Mapping[str, Mapping[str, Any]]
     """physics profiles: name -> solver settings (see symmrl.envs.legged.LeggedConfig)"""
+    actuator: Actuator = PDServo()
+    """how joint targets become ctrl (symmrl.envs.robots.actuator): the PD servos, or a
+    learned actuator model"""
 
     def __post_init__(self):
         nj, nl = len(self.joint_names), len(self.legs)
@@ -152,6 +173,9 @@ class Robot:
         if list(self.joint_rep.perm) != expect:
             raise ValueError(f"robot {self.name!r}: joint_rep {self.joint_rep} does not swap "
                              f"the joints of the legs leg_rep swaps ({self.leg_rep})")
+        if self.action_scale_factors is not None and len(self.action_scale_factors) != nj:
+            raise ValueError(f"robot {self.name!r}: action_scale_factors has "
+                             f"{len(self.action_scale_factors)} entries, joint_names {nj}")
         for pose, q in self.poses.items():
             if len(q) != nj:
                 raise ValueError(f"robot {self.name!r}: pose {pose!r} has {len(q)} angles")
@@ -178,13 +202,20 @@ class Robot:
         return self.poses[name]
 
     # ------------------------------------------------------------------ control law
+    @property
+    def action_scales(self) -> float | np.ndarray:
+        """``action_scale`` (a float), or ``[J]`` with `action_scale_factors` applied."""
+        if self.action_scale_factors is None:
+            return self.action_scale
+        return self.action_scale * np.asarray(self.action_scale_factors)
+
     def joint_targets(self, action: jnp.ndarray) -> jnp.ndarray:
-        """PD targets of a policy action: ``q0 + action_scale·a``. Shapes ``[..., J]``."""
-        return jnp.asarray(self.default_pose) + self.action_scale * action
+        """PD targets of a policy action: ``q0 + action_scales·a``. Shapes ``[..., J]``."""
+        return jnp.asarray(self.default_pose) + self.action_scales * action
 
     def action_for_targets(self, q: jnp.ndarray) -> jnp.ndarray:
         """The action whose PD targets are ``q``: the inverse of `joint_targets`."""
-        return (q - jnp.asarray(self.default_pose)) / self.action_scale
+        return (q - jnp.asarray(self.default_pose)) / self.action_scales
 
     def pd_torque(self, target, q, qd, kp_factor=1.0, kd_factor=1.0) -> jnp.ndarray:
         """The reference joint torque ``clip(Kp kp_f (target − q) − Kd kd_f q̇, ±limit)``.

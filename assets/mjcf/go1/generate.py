@@ -1,0 +1,166 @@
+"""Generate ``go1.xml`` from the Unitree Go1 URDF numbers (run: ``python generate.py``).
+
+The numbers are transcribed from the reference ``go1.urdf`` (SymmLoco branch
+``dribbling``, ``dribblebot/resources/robots/go1/urdf/go1.urdf``); nothing is parsed at
+run time. Merging fixed links (parallel-axis theorem) and symmetrizing left/right pairs
+reuse CyberDog2's generator (``../cyberdog2/generate.py``: `merge`, `symmetrize`), so
+both robots are built the same way; see README.md for the modelling decisions.
+
+Output is deterministic; ``tests/test_go1.py`` checks the committed XML matches it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def _cyberdog2_generator():
+    spec = importlib.util.spec_from_file_location("cyberdog2_generate",
+                                                  HERE.parent / "cyberdog2" / "generate.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_CD = _cyberdog2_generator()
+inertia, merge, symmetrize, fmt, inertial = (_CD.inertia, _CD.merge, _CD.symmetrize, _CD.fmt,
+                                             _CD.inertial)
+
+LEGS = ("FL", "FR", "RL", "RR")  # qpos order (the URDF lists FR, FL, RR, RL)
+
+# (mass, com, inertia about com) in the link frame, from the URDF.
+TRUNK = (4.8, (0.011611, 0.004437, 0.000108),
+         inertia(0.016130741919, 0.036507810812, 0.044693872053,
+                 0.000593180607, 7.324662e-06, 2.0969537e-05))
+IMU = (0.001, (-0.01592, -0.06659, -0.00617), inertia(1e-4, 1e-4, 1e-4))
+FOOT = (0.06, (0.0, 0.0, 0.0), inertia(9.6e-06, 9.6e-06, 9.6e-06))
+# The URDF gives every calf the same local values (COM y = +0.001307, ixy, iyz): not
+# mirror images. Symmetrization averages them to y = ixy = iyz = 0.
+CALF = (0.158015, (0.006286, 0.001307, -0.122269),
+        inertia(0.003607648222, 0.003626771492, 3.5148003e-05,
+                1.494971e-06, -0.000132778525, -2.8638535e-05))
+
+
+def hip(leg: str) -> tuple:
+    """URDF hip link (the massless ``*_thigh_shoulder`` link merges into it)."""
+    fx = 1.0 if leg[0] == "F" else -1.0
+    sy = 1.0 if leg[1] == "L" else -1.0
+    return (0.510299, (-0.00541 * fx, -0.00074 * sy, 6e-06),
+            inertia(0.00030528937, 0.000590894859, 0.000396594572,
+                    -7.788013e-06 * fx * sy, 2.2016e-07 * fx, -1.7175e-08 * sy))
+
+
+def thigh(leg: str) -> tuple:
+    sy = 1.0 if leg[1] == "L" else -1.0
+    return (0.898919, (-0.003468, -0.018947 * sy, -0.032736),
+            inertia(0.005395867678, 0.005142451046, 0.00102478732,
+                    1.02809e-07 * sy, 0.000337529085, -5.816563e-06 * sy))
+
+
+def merged_bodies() -> dict[str, tuple]:
+    """Every MuJoCo body's (mass, com, inertia) after merging and symmetrizing."""
+    trunk = merge([TRUNK, IMU])
+    bodies = {"trunk": symmetrize(trunk, trunk)[0]}
+    for front in "FR":
+        left, right = front + "L", front + "R"
+        bodies[f"{left}_hip"], bodies[f"{right}_hip"] = symmetrize(hip(left), hip(right))
+        bodies[f"{left}_thigh"], bodies[f"{right}_thigh"] = symmetrize(thigh(left), thigh(right))
+        bodies[f"{left}_calf"], bodies[f"{right}_calf"] = symmetrize(CALF, CALF)
+        bodies[f"{left}_foot"], bodies[f"{right}_foot"] = symmetrize(FOOT, FOOT)
+    return bodies
+
+
+def leg_xml(leg: str, b: dict[str, tuple]) -> str:
+    x = 0.1881 if leg[0] == "F" else -0.1881
+    sy = 1.0 if leg[1] == "L" else -1.0
+    return f"""
+      <body name="{leg}_hip" pos="{fmt([x, 0.04675 * sy, 0])}">
+        {inertial(b[leg + '_hip'])}
+        <joint name="{leg}_hip_joint" class="hip"/>
+        <geom name="{leg}_hip" class="ball_only" type="cylinder" size="0.046 0.02"
+              pos="{fmt([0, 0.045 * sy, 0])}" zaxis="0 1 0"/>
+        <body name="{leg}_thigh" pos="{fmt([0, 0.08 * sy, 0])}">
+          {inertial(b[leg + '_thigh'])}
+          <joint name="{leg}_thigh_joint" class="thigh"/>
+          <geom name="{leg}_thigh" class="collision" type="capsule" size="0.017"
+                fromto="0 0 -0.017 0 0 -0.196"/>
+          <body name="{leg}_calf" pos="0 0 -0.213">
+            {inertial(b[leg + '_calf'])}
+            <joint name="{leg}_calf_joint" class="calf"/>
+            <geom name="{leg}_calf" class="collision" type="capsule" size="0.008"
+                  fromto="0 0 -0.008 0 0 -0.205"/>
+            <body name="{leg}_foot" pos="0 0 -0.213">
+              {inertial(b[leg + '_foot'])}
+              <geom name="{leg}_foot" class="collision" type="sphere" size="0.02"/>
+              <site name="{leg}_foot" size="0.01"/>
+            </body>
+          </body>
+        </body>
+      </body>"""
+
+
+def robot_xml() -> str:
+    b = merged_bodies()
+    legs = "".join(leg_xml(leg, b) for leg in LEGS)
+    motors = "\n".join(f'    <position name="{leg}_{j}" class="go1" joint="{leg}_{j}_joint"/>'
+                       for leg in LEGS for j in ("hip", "thigh", "calf"))
+    return f"""<!-- Unitree Go1 for MuJoCo/MJX. GENERATED by generate.py from the URDF numbers:
+     edit generate.py, not this file. Modelling decisions: README.md. -->
+<mujoco model="go1">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+
+  <option timestep="0.005" iterations="2" ls_iterations="4" integrator="implicitfast"/>
+
+  <default>
+    <default class="go1">
+      <geom contype="0" conaffinity="0" condim="3" friction="1 0.005 0.0001"/>
+      <joint damping="0" frictionloss="0" armature="0" limited="true"/>
+      <!-- actuator_force = clip(kp (ctrl - q) - kv qdot, +-33.5): the PD law that stands in
+           for the reference's actuator net; implicitfast integrates the kv term implicitly -->
+      <position kp="20" kv="0.5" ctrllimited="false" forcerange="-33.5 33.5" gear="1"/>
+      <default class="hip">
+        <joint axis="1 0 0" range="-0.802851455917 0.802851455917"/>
+      </default>
+      <default class="thigh">
+        <joint axis="0 1 0" range="-1.0471975512 4.18879020479"/>
+      </default>
+      <default class="calf">
+        <joint axis="0 1 0" range="-2.69653369433 -0.916297857297"/>
+      </default>
+      <!-- touch the floor (contype 1) and the ball (contype 3); nothing else -->
+      <default class="collision">
+        <geom contype="0" conaffinity="1" group="3" rgba="0.9 0.5 0.1 0.5"/>
+      </default>
+      <!-- touch the ball only (its contype has bit 2): hips, which meet the floor only
+           after a fall that ends the episode -->
+      <default class="ball_only">
+        <geom contype="0" conaffinity="2" group="3" rgba="0.5 0.5 0.9 0.5"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="trunk" pos="0 0 0.34" childclass="go1">
+      {inertial(b['trunk'])}
+      <freejoint name="root"/>
+      <geom name="trunk" class="collision" type="box" size="0.1881 0.04675 0.057"/>
+      <site name="imu" pos="-0.01592 0 -0.00617" size="0.01"/>{legs}
+    </body>
+  </worldbody>
+
+  <actuator>
+{motors}
+  </actuator>
+</mujoco>
+"""
+
+
+def main() -> None:
+    (HERE / "go1.xml").write_text(robot_xml())
+
+
+if __name__ == "__main__":
+    main()
