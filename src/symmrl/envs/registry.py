@@ -42,7 +42,7 @@ class TaskSpec:
 
 _BUILTIN: dict[str, str | None] = {
     "door": None,
-    "dribble": None,
+    "dribble": "symmrl.envs.dribble",
     "probe": "symmrl.envs.probe",
     "slope": None,
     "stand_turn": "symmrl.envs.stand_turn",

@@ -1,0 +1,158 @@
+"""dribble settings: `DribbleConfig` (the physics and DR settings of
+`symmrl.envs.legged.LeggedConfig`, and the task's own) and its `DribbleRewards`.
+
+Defaults are the SymmLoco reference values (branch ``dribbling``,
+``dribblebot/scripts/train_dribbling.py`` on top of ``go1_config.py`` and
+``legged_robot_config.py``). Every field is an override key of ``make("dribble", ...)``,
+a YAML ``env:`` section and ``--env KEY=VALUE``; the docstrings are the ``--help`` text.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from symmrl.envs.legged.config import LeggedConfig
+from symmrl.envs.robots.base import DRConfig
+from symmrl.envs.robots.go1 import BASE_HEIGHT, GO1, GROUND_FRICTION
+
+__all__ = ["DribbleConfig", "DribbleRewards"]
+
+
+@dataclasses.dataclass(frozen=True)
+class DribbleRewards:
+    """Reward scales (each term × scale × dt; combined as r = P·exp(N/sigma_rew_neg),
+    `symmrl.envs.dribble.ji22`). The reference's values."""
+
+    orientation: float = -5.0
+    """Σ g_xy² of the projected gravity"""
+    torques: float = -1e-4
+    """Στ² (last substep)"""
+    dof_vel: float = -1e-4
+    """Σq̇²"""
+    dof_acc: float = -2.5e-7
+    """Σ(Δq̇/dt)²"""
+    collision: float = -5.0
+    """thighs and calves with |F| > 0.1 N"""
+    action_rate: float = -0.01
+    """Σ(a − a_prev)²"""
+    tracking_contacts_shaped_force: float = 4.0
+    """−¼Σ(1 − C_i)(1 − exp(−F_i²/σ_F)): foot forces in the gait's swing (values ≤ 0)"""
+    tracking_contacts_shaped_vel: float = 4.0
+    """−¼Σ C_i(1 − exp(−v_i²/σ_v)): foot speeds in the gait's stance (values ≤ 0)"""
+    dof_pos_limits: float = -10.0
+    """distance outside 90 % of the joint ranges"""
+    dof_pos: float = -0.05
+    """Σ(q − q0)²"""
+    action_smoothness_1: float = -0.1
+    """Σ(target − target_prev)² of the applied joint targets (from the 2nd step)"""
+    action_smoothness_2: float = -0.1
+    """Σ(target − 2 target_prev + target_prev2)² (from the 3rd step)"""
+    dribbling_robot_ball_vel: float = 0.5
+    """max over the front shoulders of exp(−relu(|cmd| − d̂·v_shoulder)²)"""
+    dribbling_robot_ball_pos: float = 4.0
+    """max over the front shoulders of exp(−4|p_ball − p_shoulder|²) (observed ball)"""
+    dribbling_ball_vel: float = 4.0
+    """exp(−|cmd − v_ball,xy|²/(2 tracking_sigma))"""
+    dribbling_robot_ball_yaw: float = 4.0
+    """exp(−2[(1 − d̂·ĉ) + (1 − d̂·ψ̂)]): robot→ball along the command and the heading"""
+    dribbling_ball_vel_norm: float = 4.0
+    """exp(−2(|cmd| − |v_ball,xy|)²)"""
+    dribbling_ball_vel_angle: float = 4.0
+    """1 − wrap(∠cmd − ∠v_ball)²/π²"""
+
+
+@dataclasses.dataclass(frozen=True)
+class DribbleConfig(LeggedConfig):
+    """dribble settings; defaults are the SymmLoco reference values."""
+
+    dr: DRConfig = GO1.dr
+    """domain-randomization ranges of the robot (Go1's: payload, motor strength, offsets)"""
+    push: bool = False
+    """pushes (off in the reference's dribbling)"""
+    episode_length: int = 2000
+    """policy steps per episode (40 s); timeout = truncation"""
+    history_length: int = 15
+    """stacked actor frames"""
+    history_reset: bool = True
+    """zero the frame history at an episode start; False: the reference's HistoryWrapper
+    quirk, which never clears it (the new episode's frames follow the old ones)"""
+    resample_steps: int = 350
+    """command resampling period, steps (7 s)"""
+    vel_range: float = 1.5
+    """commanded world-frame ball velocity vx, vy ~ U(±this), m/s"""
+    min_vel: float = 0.2
+    """commands with |v| below this are zeroed"""
+    body_height_range: float = 0.05
+    """body-height command ~ U(±this), m (observed only)"""
+    stance_width_range: tuple[float, float] = (0.0, 0.1)
+    """stance-width command range (observed only)"""
+    stance_length_range: tuple[float, float] = (0.0, 0.1)
+    """stance-length command range (observed only)"""
+    aux_range: tuple[float, float] = (0.0, 0.01)
+    """the 15th command (aux reward coefficient, observed only)"""
+    gait_frequency: float = 3.0
+    """gait frequency command, Hz"""
+    gait_phase: float = 0.5
+    """gait phase command (0.5: trot)"""
+    gait_offset: float = 0.0
+    """gait offset command"""
+    gait_bound: float = 0.0
+    """gait bound command"""
+    gait_duration: float = 0.5
+    """stance fraction of the gait cycle"""
+    footswing_height: float = 0.09
+    """footswing-height command, m (observed only)"""
+    kappa_gait: float = 0.07
+    """std of the normal CDFs that smooth the desired contact states"""
+    gait_force_sigma: float = 100.0
+    """σ_F of tracking_contacts_shaped_force, N²"""
+    gait_vel_sigma: float = 10.0
+    """σ_v of tracking_contacts_shaped_vel, m²/s²"""
+    tracking_sigma: float = 0.25
+    """dribbling_ball_vel = exp(−err²/(2 this))"""
+    soft_dof_pos_limit: float = 0.9
+    """fraction of each joint range outside which dof_pos_limits counts"""
+    sigma_rew_neg: float = 0.02
+    """r = P·exp(N / this)"""
+    terminal_height: float = 0.2
+    """terminate when the base is below this, m"""
+    base_z: float = BASE_HEIGHT
+    """initial base height, m"""
+    joint_scale_range: tuple[float, float] = (0.5, 1.5)
+    """reset joints q = q0·U(range)"""
+    xy_range: float = 0.2
+    """reset base x, y ~ U(±this), m"""
+    yaw_range: float = math.pi
+    """reset yaw ~ U(±this), rad"""
+    root_vel_range: float = 0.5
+    """reset root linear and angular velocities ~ U(±this)"""
+    ball_height: float = 0.5
+    """reset ball height, m, before the offset below"""
+    ball_pos_range: tuple[float, float, float] = (1.0, 1.0, 0.2)
+    """reset ball position offset ~ U(±this), m"""
+    ball_vel_range: tuple[float, float, float] = (0.5, 0.5, 0.3)
+    """reset ball velocity ~ U(±this), m/s"""
+    ball_mass_factor: tuple[float, float] = (0.5, 0.8)
+    """ball mass = 0.318 kg × U(range), per env at creation"""
+    ball_drag_range: tuple[float, float] = (0.1, 0.8)
+    """ball drag coefficient d (force −d v² sign(v) on x, y), per env"""
+    drag_resample_steps: int = 750
+    """every env redraws its drag when the global step count is a multiple of this (15 s)"""
+    ball_pos_reset_prob: float = 2e-4
+    """per step: the ball jumps by U(±ball_pos_reset_range)"""
+    ball_pos_reset_range: tuple[float, float, float] = (1.0, 1.0, 0.0)
+    """the jump's range, m"""
+    ball_vel_reset_prob: float = 8e-4
+    """per step: the ball's velocity is set to U(±ball_vel_reset_range)"""
+    ball_vel_reset_range: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    """the new velocity's range, m/s"""
+    ball_obs_prob: float = 0.7
+    """per step, the observed ball position updates with this probability (else stale)"""
+    ground_friction: tuple[float, float] = GROUND_FRICTION
+    """ground (tile) friction ~ U(range), drawn at every reset; the floor gets PhysX's
+    average with the robot's"""
+    motor_resample_steps: int = 300
+    """motor strength and offsets are redrawn every this many steps of an episode (6 s)"""
+    reward_scales: DribbleRewards = DribbleRewards()
+    """reward scales (reward_scales.<term>=...)"""
