@@ -1,5 +1,6 @@
 # Dribbling (Go1), reference hyperparameters (SymmLoco branch dribbling, dribblebot configs): 3000 envs, 15000 iterations,
-# lr 5e-5. The adaptation module [256, 128] is not modelled here yet; task not implemented yet.
+# lr 5e-5. The reference's adaptation module [256, 128] (an MLP of the history feeding the actor)
+# is not built yet: the actor reads the 15-frame history directly (docs/deviations.md, Go1 / dribble).
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: dribble
 total_steps: 1080000000    # 15000 iterations x 3000 envs x 24 steps
@@ -28,4 +29,4 @@ ppo:
   critic_hidden: [512, 256, 128]
   activation: elu
   init_std: 1.0
-env: {}
+env: {}                    # the reference's task settings are DribbleConfig's defaults

@@ -280,7 +280,7 @@ def test_mirrored_rollouts_with_the_ball_stay_mirrored(env):
     _, mtraj = _roll(step, m, jax.vmap(rho_a)(acts[5:]))
     err = np.max(np.abs(mtraj.critic_obs - jax.vmap(rho)(traj.critic_obs)), axis=-1)
     print("mirror obs error per step:", err)
-    assert float(err.max()) < 1e-3
+    assert float(err.max()) < 1e-5  # measured 4.8e-7 (float32)
     for name in traj.metrics:
         if name.startswith("reward/"):
             np.testing.assert_allclose(mtraj.metrics[name], traj.metrics[name], rtol=1e-3,

@@ -54,14 +54,14 @@ def test_config_finds_a_preset_by_name_and_lists_them(capsys):
     assert train.main(["--config", "nope"]) == 2
     err = capsys.readouterr().err
     assert err == ("error: --config nope: no such file, and no preset of that name; presets: "
-                   "probe, stand_turn, stand_turn_reference\n")
+                   "dribble, probe, stand_turn, stand_turn_reference\n")
 
 
 def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
     assert train.main(["--help"]) == 0
     out = _flat(capsys.readouterr().out)
-    assert "tasks: probe, stand_turn." in out
-    for planned in ("door", "dribble", "slope"):
+    assert "tasks: dribble, probe, stand_turn." in out
+    for planned in ("door", "slope"):
         assert planned not in out
     assert "3 stopped early by SIGTERM, Ctrl-C or --time-limit" in out
     assert "--num-envs INT Parallel environments per seed. (default: 64)" in out
