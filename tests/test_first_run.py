@@ -69,32 +69,44 @@ def test_config_finds_a_preset_by_name_and_lists_them(capsys):
     assert train.main(["--config", "nope"]) == 2
     err = capsys.readouterr().err
     assert err == ("error: --config nope: no such file, and no preset of that name; presets: "
-                   "dribble, probe, stand_turn, stand_turn_reference\n")
+                   f"{', '.join(train._presets())}\n")
+    assert {"probe", "stand_turn", "stand_turn_reference"} <= set(train._presets())
 
 
 def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
     assert train.main(["--help"]) == 0
     out = _flat(capsys.readouterr().out)
-    assert "tasks: dribble, probe, stand_turn." in out
-    for planned in ("door", "slope"):
+    from symmrl.envs import names
+
+    assert f"tasks: {', '.join(names())}." in out and "stand_turn" in names()
+    for planned in set(names(planned=True)) - set(names()):
         assert planned not in out
     assert "3 stopped early by SIGTERM, Ctrl-C or --time-limit" in out
     assert "--num-envs INT Parallel environments per seed. (default: 64)" in out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--task", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                         "stand_turn"),
-    (["--task", "stand-turn"], "error: unknown task 'stand-turn'; choose one of: probe, "
-                               "stand_turn"),
-    (["--config", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                           "stand_turn"),  # its preset is kept for when it is written
-    (["--config", "nope.yaml"], "error: --config nope.yaml: no such file, and no preset of "
-                                "that name; presets: probe, stand_turn, stand_turn_reference"),
-])
-def test_bad_task_or_preset_is_one_line_and_exit_2(argv, message, capsys):
-    assert train.main(argv) == 2
-    assert capsys.readouterr().err == message + "\n"
+def test_bad_task_or_preset_is_one_line_and_exit_2(capsys, tmp_path, monkeypatch):
+    from symmrl.envs import registry
+
+    # a planned task (registered as None, as door and slope were before they were written)
+    monkeypatch.setitem(registry._REGISTRY, "walk_on_hands", None)
+    tasks = ", ".join(registry.names())
+    assert "walk_on_hands" not in tasks and "stand_turn" in tasks
+    preset = tmp_path / "hands.yaml"
+    preset.write_text("task: walk_on_hands\n")
+    presets = ", ".join(train._presets())
+    assert "stand_turn" in presets
+    for argv, message in [
+        (["--task", "walk_on_hands"],
+         f"error: task 'walk_on_hands' is not implemented yet; choose one of: {tasks}"),
+        (["--task", "stand-turn"], f"error: unknown task 'stand-turn'; choose one of: {tasks}"),
+        (["--config", str(preset)],
+         f"error: task 'walk_on_hands' is not implemented yet; choose one of: {tasks}"),
+        (["--config", "nope.yaml"], "error: --config nope.yaml: no such file, and no preset "
+                                    f"of that name; presets: {presets}"),
+    ]:
+        assert train.main(argv) == 2, argv
+        assert capsys.readouterr().err == message + "\n"
 
 
 # ------------------------------------------------------------------ train: host calls
