@@ -234,3 +234,27 @@ def test_minibatches_split_one_shuffle_consistently_across_group_images():
         x = x.reshape(*x.shape[:3], -1)
         np.testing.assert_array_equal(x[:, 0], np.broadcast_to(ids[..., None], x[:, 0].shape))
         np.testing.assert_array_equal(x[:, 1], -x[:, 0])
+
+
+def test_episode_stats_average_end_metrics_over_the_episodes_that_ended():
+    """``end/<name>`` env metrics are read at episodes' last steps only; others are not
+    episode statistics."""
+    from types import SimpleNamespace
+
+    from symmrl.ppo.rollout import episode_stats
+
+    # [T=3, B=2]: env 0 terminates at t=1, env 1 is truncated at t=2; the flag counts
+    # only at those two steps: 1 and 0 (the mean over all steps would be 4/6)
+    term = jnp.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+    trunc = jnp.array([[0.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    flag = jnp.array([[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]])
+    tr = SimpleNamespace(terminated=term, truncated=trunc, episode_return=flag * 2,
+                         episode_length=jnp.full((3, 2), 5.0),
+                         metrics={"end/early": flag, "term/contact": flag})
+    out = episode_stats(tr)
+    assert float(out["episode/count"]) == 2 and float(out["episode/terminated_frac"]) == 0.5
+    assert float(out["episode/early"]) == 0.5
+    assert "episode/term/contact" not in out and "episode/contact" not in out
+    none = episode_stats(SimpleNamespace(**{**vars(tr), "terminated": term * 0,
+                                            "truncated": trunc * 0}))
+    assert np.isnan(float(none["episode/early"]))

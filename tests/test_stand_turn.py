@@ -14,6 +14,7 @@ from mujoco import mjx
 
 import symmrl.envs as E
 from symmrl.envs import legged as lg
+from symmrl.envs import stand_turn_obs as sto
 from symmrl.envs.base import State
 from symmrl.envs.robots import cyberdog2 as cd2
 from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, StandTurnRewards
@@ -246,6 +247,13 @@ def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
         out = st(s, jnp.zeros(12))
         flags.append(np.asarray(out.info["contacts"]))
         assert float(out.terminated) == 1.0 and float(out.metrics["term/contact"]) == 1.0
+        # how it ended (episode/... in metrics.csv): by contact, of the trunk, after t = 31
+        end = {k.removeprefix("end/"): float(v) for k, v in out.metrics.items()
+               if k.startswith("end/")}
+        bodies = {k for k, v in end.items() if k.startswith("terminated_by/contact_") and v}
+        assert bodies == {f"terminated_by/contact_{sto.TERMINATE_BODIES[0]}"}, bodies
+        assert end["terminated_by/contact"] == 1.0  # (the joint-limit rule may hold too)
+        assert end["terminated_late"] == 1.0 and end["terminated_early"] == 0.0
     assert flags[0][0] == 1.0 and flags[0][1:].sum() == 0  # "base" is the first body
     np.testing.assert_array_equal(flags[0], flags[1])
 
@@ -529,6 +537,10 @@ def test_holding_the_sit_pose_ends_by_the_joint_limit_rule(pure, pure_reset, pur
     assert float(s.terminated) == 1.0
     assert causes == {"term/contact": 0.0, "term/joint_limit": 1.0, "term/stand_air": 0.0,
                       "term/abrupt": 0.0}
+    end = {k.removeprefix("end/"): float(v) for k, v in s.metrics.items()
+           if k.startswith("end/")}
+    assert len(end) == 4 + len(sto.TERMINATE_BODIES) + 2
+    assert {k for k, v in end.items() if v} == {"terminated_by/joint_limit", "terminated_early"}
 
 
 def test_mirror_of_a_left_turn_start_is_a_right_turn_start_at_phase_half():

@@ -21,7 +21,7 @@ import numpy as np
 from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
 from symmrl.envs import stand_turn_obs as sto
-from symmrl.envs.base import State
+from symmrl.envs.base import EPISODE_END, State
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols, UnitFlip
 from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.cyberdog2 import CYBERDOG2
@@ -208,6 +208,7 @@ class StandTurn(lg.LeggedEnv):
             "eval/upright": (c > 0.9).astype(c.dtype), "eval/rear_height": sim.data.qpos[2],
         })
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
+        metrics.update(self._end_metrics(t, terminated, causes, k, reward.dtype))
 
         ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
         nxt = {**nxt, "ep_track_lin": ep_lin, "final_track_lin": ep_lin}
@@ -230,6 +231,20 @@ class StandTurn(lg.LeggedEnv):
         abrupt = early & jnp.any(jnp.abs(k.q - sim.q_pre) > 0.3)
         return {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
                 "stand_air": stand_air, "abrupt": abrupt}
+
+    def _end_metrics(self, t, terminated, causes, k: lg.Kinematics, dtype) -> dict:
+        """How an episode ended (logged as ``episode/...`` over the episodes that ended):
+        ``terminated_by/<cause>``; ``terminated_by/contact_<body>`` for each body whose
+        force exceeds the 1 N threshold on a contact termination; ``terminated_early``
+        (t ≤ 31: did not rise in time; the checks of the first 30 steps) against
+        ``terminated_late`` (fell after standing up)."""
+        end = {f"terminated_by/{n}": v & terminated for n, v in causes.items()}
+        touched = (k.fnorm[self._term_idx] > 1.0) & causes["contact"]
+        end.update({f"terminated_by/contact_{b}": touched[i]
+                    for i, b in enumerate(TERMINATE_BODIES)})
+        end["terminated_early"] = terminated & (t <= 31)
+        end["terminated_late"] = terminated & (t > 31)
+        return {f"{EPISODE_END}{n}": v.astype(dtype) for n, v in end.items()}
 
     def _reward_terms(self, prev, nxt, c, err_h, sim: lg.Simulated,
                       k: lg.Kinematics) -> dict[str, jax.Array]:

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from symmrl.envs.base import EPISODE_END
 from symmrl.nets import distribution
 
 
@@ -104,14 +105,23 @@ def rollout(
 
 
 def episode_stats(tr: Transition) -> dict[str, jax.Array]:
-    """Mean return and length of the episodes that ended in a rollout (NaN if none)."""
+    """Mean return and length of the episodes that ended in a rollout (NaN if none), and
+    the mean of each ``end/<name>`` env metric at those episodes' last steps, as
+    ``episode/<name>``."""
     done = jnp.maximum(tr.terminated, tr.truncated)
     n = done.sum()
     safe = jnp.maximum(n, 1.0)
     nan = jnp.float32(jnp.nan)
-    return {
-        "episode/return": jnp.where(n > 0, (tr.episode_return * done).sum() / safe, nan),
-        "episode/length": jnp.where(n > 0, (tr.episode_length * done).sum() / safe, nan),
+
+    def per_episode(x):
+        return jnp.where(n > 0, (x * done).sum() / safe, nan)
+
+    out = {
+        "episode/return": per_episode(tr.episode_return),
+        "episode/length": per_episode(tr.episode_length),
         "episode/count": n,
-        "episode/terminated_frac": jnp.where(n > 0, tr.terminated.sum() / safe, nan),
+        "episode/terminated_frac": per_episode(tr.terminated),
     }
+    out.update({f"episode/{k.removeprefix(EPISODE_END)}": per_episode(v)
+                for k, v in tr.metrics.items() if k.startswith(EPISODE_END)})
+    return out

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from symmrl.envs.base import EPISODE_END
 from symmrl.nets import make_actor_critic
 from symmrl.normalize import clip_fractions, init_stats, normalize, update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec, variant_spec
@@ -258,7 +259,8 @@ class Trainer:
             metrics["obs/clip_fraction"], metrics["obs/clip_fraction_max"] = clip_fractions(
                 state.obs_stats, n_obs, cfg.obs_clip)
         metrics.update(episode_stats(tr))
-        metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()})
+        metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()
+                        if not k.startswith(EPISODE_END)})
         metrics.update({
             "rollout/reward": tr.reward.mean(),
             "rollout/positive_reward_frac": jnp.mean(tr.reward > 0),
