@@ -174,3 +174,28 @@ def test_floor_distance_matches_mujoco_plane_collision():
             else:
                 assert dist > -1e-6
     assert seen == set(int(g) for g in robot)
+
+
+def test_physics_matmul_precision_applies_to_the_physics_step_only():
+    """``matmul_precision='float32'`` makes every matmul of the physics step HIGHEST
+    (TF32 off on GPUs) and leaves the task's own (observation, rewards) at the default;
+    bad values name the allowed ones."""
+    import symmrl.envs as E
+
+    env = E.make("stand_turn", randomize=False, matmul_precision="float32")
+    s = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    eqns = []
+
+    def walk(jaxpr):
+        for e in jaxpr.eqns:
+            if e.primitive.name == "dot_general":
+                eqns.append(e.params.get("precision"))
+            for sub in jax.core.jaxprs_in_params(e.params):
+                walk(sub)
+
+    walk(jax.make_jaxpr(env.step)(s, jnp.zeros(12)).jaxpr)
+    highest = [p for p in eqns if p is not None and "HIGHEST" in str(p)]
+    assert len(highest) > 50 and len(eqns) - len(highest) > 0, (len(highest), len(eqns))
+    with pytest.raises(ValueError, match=r"matmul_precision must be one of \('default', "
+                                         r"'float32'\), got 'tf32'"):
+        E.make_config("stand_turn", matmul_precision="tf32")

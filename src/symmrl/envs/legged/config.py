@@ -18,6 +18,8 @@ SOLVERS = ("Newton", "CG")
 PHYSICS_FIELDS = ("solver_contacts", "solver_iterations", "ls_iterations", "solver",
                   "armature")
 """The solver fields of `LeggedConfig` that a robot's physics profile sets."""
+MATMUL_PRECISIONS = ("default", "float32")
+"""`LeggedConfig.matmul_precision` values."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +51,10 @@ class LeggedConfig:
     Isaac Gym's default is 0); None: the profile's, else the MJCF's (0). 0.005,
     Playground Go1's value, lets one iteration come to rest
     (assets/mjcf/cyberdog2/README.md)"""
+    matmul_precision: str = "default"
+    """matmul precision of the physics step alone (the nets keep JAX's default):
+    'default' (JAX's: TF32 for float32 matmuls on A100/H100-class GPUs; exact on a
+    CPU) or 'float32' (full float32, as the reference's PhysX; slower on such GPUs)"""
     push: bool = True
     """push all envs every push_interval steps"""
     push_interval: int = 250
@@ -62,6 +68,9 @@ class LeggedConfig:
                              f"{self.solver_contacts!r}")
         if self.solver is not None and self.solver not in SOLVERS:
             raise ValueError(f"solver must be None or one of {SOLVERS}, got {self.solver!r}")
+        if self.matmul_precision not in MATMUL_PRECISIONS:
+            raise ValueError(f"matmul_precision must be one of {MATMUL_PRECISIONS}, got "
+                             f"{self.matmul_precision!r}")
         if self.armature is not None and not self.armature >= 0.0:
             raise ValueError(f"armature must be None or >= 0, got {self.armature!r}")
         for name in ("solver_iterations", "ls_iterations"):

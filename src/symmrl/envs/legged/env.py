@@ -11,6 +11,7 @@ observations, rewards, terminations and curricula (`symmrl.envs.stand_turn`).
 
 from __future__ import annotations
 
+import contextlib
 from typing import NamedTuple
 
 import jax
@@ -223,9 +224,12 @@ class LeggedEnv(Env):
         a = jnp.clip(action, -ACTION_CLIP, ACTION_CLIP)
         q_pre = state.data.qpos[self.ids.qadr]
         model = self.model(info)
-        data, delay, feet_z, aux = physics_step(self.robot, model, state.data, a,
-                                                info["delay"], info["motor"], info["feet_z"],
-                                                self.ids, info.get("actuator"))
+        precision = self.config.matmul_precision
+        with (jax.default_matmul_precision(precision) if precision != "default"
+              else contextlib.nullcontext()):  # read when the step is traced
+            data, delay, feet_z, aux = physics_step(
+                self.robot, model, state.data, a, info["delay"], info["motor"],
+                info["feet_z"], self.ids, info.get("actuator"))
         new = {"delay": delay, "feet_z": feet_z}
         if self._actuator_state:
             new["actuator"] = aux["actuator"]
