@@ -130,7 +130,8 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
 
     Returns:
       ``{"per_seed": {row: [metrics per seed]}, "summary": {row: {metric: {mean, std,
-      n}}}}``, one row per condition and one per mirror pair (`EvalProtocol.rsi_row`).
+      n}}}}``, one row per condition, one per mirror pair (`EvalProtocol.rsi_row`) and
+      those of the protocol's ``combine``.
     """
     settings = protocol.settings() if settings is None else settings
     settle = settle_seconds(settings)
@@ -157,8 +158,16 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
                 shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items())
                 progress(f"{name} seed {s}: {shown}")
     for a, b in protocol.mirror_pairs:  # per seed, like the conditions
+        if a not in per or b not in per:  # a pair the settings leave out
+            continue
         per[protocol.rsi_row(a, b)] = [{k: rsi(mb[k], ma[k]) for k in protocol.rsi_keys}
                                        for ma, mb in zip(per[a], per[b], strict=True)]
+    if protocol.combine is not None:  # rows from several conditions, per seed
+        conds = list(protocol.conditions(settings, run or {}))
+        for s in range(seeds):
+            rows = protocol.combine(settings, {n: per[n][s] for n in conds})
+            for row, ms in rows.items():
+                per.setdefault(row, []).append(ms)
     return {"per_seed": per, "summary": {n: _summarise(ms) for n, ms in per.items()}}
 
 

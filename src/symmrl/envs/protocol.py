@@ -4,7 +4,9 @@ An `EvalProtocol` names the conditions a policy is evaluated in, each a dict of 
 overrides on top of the run's own (stand_turn: a left and a right turn), the per-step
 ``state.metrics`` entries to sum per episode, and how to reduce the per-episode sums
 (`EpisodeRecords`) of one condition and seed to numbers. Pairs of conditions that are
-mirror images also get the symmetry index `rsi` of the listed metrics. Its settings are
+mirror images also get the symmetry index `rsi` of the listed metrics, and ``combine``
+may add rows computed from several conditions (door: the mean success rate of the two
+sides). Its settings are
 a frozen dataclass whose fields become the eval command's flags. A task registers its
 protocol with its `symmrl.envs.registry.TaskSpec`; one without gets `RETURNS` (one
 condition, the mean episode return). `symmrl.evaluation` runs a protocol as one jitted
@@ -58,6 +60,7 @@ def mean_over_episodes(rec: EpisodeRecords, values: np.ndarray) -> float:
 
 Conditions = Callable[[Any, Mapping[str, Any]], dict[str, dict[str, Any]]]
 Reduce = Callable[[Any, EpisodeRecords, Mapping[str, int], float], dict[str, float]]
+Combine = Callable[[Any, Mapping[str, Mapping[str, float]]], dict[str, dict[str, float]]]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,11 +74,15 @@ class EvalProtocol:
         value}`` for one condition and seed.
       metrics: the per-step ``state.metrics`` entries summed per episode.
       mirror_pairs: pairs ``(a, b)`` of condition names that are mirror images; each gets a
-        summary row ``rsi`` (``rsi/<a>-<b>`` when there are several pairs).
+        summary row ``rsi`` (``rsi/<a>-<b>`` when there are several pairs). A pair whose
+        conditions the settings leave out is skipped.
       rsi_keys: the reduced metrics whose RSI the mirror pairs report.
       settings: a frozen dataclass type; its fields are eval flags. A ``settle_s`` field
         sets where the ``settled`` sums start (s); none: 0.
       notes: ``{metric: sentence}``, why a metric can be NaN (shown with the results).
+      combine: ``(settings, {condition: reduced metrics}) -> {row: {metric: value}}``, rows
+        computed from several conditions of one seed (e.g. a mean over two sides); None:
+        none.
     """
 
     conditions: Conditions
@@ -85,6 +92,7 @@ class EvalProtocol:
     rsi_keys: tuple[str, ...] = ()
     settings: type = NoSettings
     notes: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    combine: Combine | None = None
 
     def rsi_row(self, a: str, b: str) -> str:
         """The summary row of the mirror pair ``(a, b)``."""
@@ -100,9 +108,14 @@ class EvalProtocol:
         with np.errstate(all="ignore"):
             keys = list(self.reduce(settings, empty, {k: i for i, k in enumerate(self.metrics)},
                                     1.0))
-        names = [f"{c}/{k}" for c in self.conditions(settings, run or {}) for k in keys]
+            conds = self.conditions(settings, run or {})
+            rows = (self.combine(settings, {c: dict.fromkeys(keys, math.nan) for c in conds})
+                    if self.combine is not None else {})
+        names = [f"{c}/{k}" for c in conds for k in keys]
         for a, b in self.mirror_pairs:
-            names += [f"{self.rsi_row(a, b)}/{k}" for k in self.rsi_keys]
+            if a in conds and b in conds:
+                names += [f"{self.rsi_row(a, b)}/{k}" for k in self.rsi_keys]
+        names += [f"{row}/{k}" for row, ms in rows.items() for k in ms]
         return tuple(names)
 
 

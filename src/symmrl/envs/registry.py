@@ -41,7 +41,7 @@ class TaskSpec:
 
 
 _BUILTIN: dict[str, str | None] = {
-    "door": None,
+    "door": "symmrl.envs.door",
     "dribble": None,
     "probe": "symmrl.envs.probe",
     "slope": None,
