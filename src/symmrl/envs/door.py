@@ -210,7 +210,7 @@ class Door(lg.LeggedEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, state: State, action: jax.Array) -> State:
-        cfg, info = self.config, state.info
+        info = state.info
         sim = self.simulate(state, action)
         key, k_u = jax.random.split(info["key"])
         u_push, u_noise = jnp.split(jax.random.uniform(k_u, (3 + FRAME_SPEC.size,)), [3])
