@@ -1,15 +1,17 @@
-"""stand_turn throughput: the full VecEnv vs bare MJX physics of the same model.
+"""Task throughput (stand_turn, door): the full VecEnv vs bare MJX physics of the same model.
 
 For each batch size, one compile of each of:
   env:  a jitted ``lax.scan`` of ``--steps`` policy steps with random actions through
-        ``make("stand_turn", num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
+        ``make(task, num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
   bare: vmapped bare physics of the same (nominal) model, 4 ``mjx.step`` substeps per
-        policy step, ctrl = joint targets of random actions; no obs, reward or reset work.
+        policy step, ctrl = joint targets of random actions; no obs, reward or reset work
+        (door: the door placed as at the env's reset, nominal door parameters).
 Both start from the same reset state. After one warm-up call each, ``--reps`` timed calls
 alternate env and bare (so load changes hit both alike); medians are reported.
 Steps/s counts policy steps (env transitions): N × steps / time.
 
   python benchmarks/env_throughput.py --num-envs 4096 8192 16384 --steps 100
+  python benchmarks/env_throughput.py --task door --num-envs 8192
   python benchmarks/env_throughput.py --num-envs 8192 --compare solver_iterations=1 \
       solver_contacts=support 'solver_contacts=support solver_iterations=1'
 
@@ -36,8 +38,13 @@ def _compile(fn, *args):
     return compiled, time.perf_counter() - t0
 
 
-def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
-    env = E.make("stand_turn", num_envs=n, **(overrides or {}))
+TASKS = ("stand_turn", "door")
+"""The CyberDog2 tasks this benchmark knows (12 joint actions, 4 substeps)."""
+
+
+def bench(n: int, steps: int, reps: int, overrides: dict | None = None,
+          task: str = "stand_turn") -> dict:
+    env = E.make(task, num_envs=n, **(overrides or {}))
     model = env.unwrapped._nominal_model
 
     def env_run(state, key):
@@ -87,11 +94,12 @@ def _parse_kv(items, error) -> dict:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="stand_turn", choices=TASKS)
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
     p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
     p.add_argument("--override", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
-                   help="stand_turn config override (env and bare model), e.g. "
+                   help="task config override (env and bare model), e.g. "
                         "solver_contacts=support; repeatable")
     p.add_argument("--compare", nargs="+", default=[], metavar="'KEY=VALUE ...'",
                    help="further configurations to run after the base one in the same "
@@ -101,7 +109,7 @@ def main(argv=None):
     base = _parse_kv(args.override, p.error)
     configs = [("base", base)] + [
         (c, {**base, **_parse_kv(c.split(), p.error)}) for c in args.compare]
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
+    print(f"task {args.task}; device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
           f"{args.steps} policy steps per call, median of {args.reps}"
           + (f"; base overrides {base}" if base else ""))
     width = max(len(name) for name, _ in configs)
@@ -112,7 +120,7 @@ def main(argv=None):
     first = {}
     for name, overrides in configs:
         for n in args.num_envs:
-            r = bench(n, args.steps, args.reps, overrides)
+            r = bench(n, args.steps, args.reps, overrides, args.task)
             first.setdefault(n, r["env_sps"])
             print(f"{name:<{width}} | {r['envs']:>7} | {r['env_sps']:>12,.0f} | "
                   f"{r['bare_sps']:>12,.0f} | {r['ratio']:>8.3f} | "

@@ -1,4 +1,6 @@
-# Door pushing, reference hyperparameters (SymmLoco cyber2_push_door config; docs/deviations.md, PPO). The door task is not implemented yet.
+# Door pushing, reference hyperparameters (SymmLoco c2_pushdoor_config.py, CyberPushDoorCfgPPO*:
+# lr 2.5e-4, [256, 256, 256] ELU, 20000 iterations; docs/deviations.md, PPO).
+# One side (the reference's default, right); the paper's "2 sides": --env side=both.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: door
 total_steps: 3932160000    # 20000 iterations x 8192 envs x 24 steps
@@ -27,4 +29,5 @@ ppo:
   critic_hidden: [256, 256, 256]
   activation: elu
   init_std: 1.0
-env: {}
+env:
+  side: right               # right | left | both (each episode draws its side)

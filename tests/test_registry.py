@@ -10,10 +10,10 @@ from symmrl.envs import probe, registry
 
 
 def test_names_and_make_probe():
-    assert {"probe", "stand_turn"} <= set(envs.names())
+    assert {"door", "probe", "stand_turn"} <= set(envs.names())
     # tasks not written yet are listed only on request (and make() says so)
-    assert not {"door", "dribble", "slope"} & set(envs.names())
-    assert {"door", "dribble", "slope"} <= set(envs.names(planned=True))
+    assert not {"dribble", "slope"} & set(envs.names())
+    assert {"dribble", "slope"} <= set(envs.names(planned=True))
     env = envs.make("probe", episode_length=7)
     assert isinstance(env, probe.Probe) and env.episode_length == 7
     venv = envs.make("probe", num_envs=2, randomize=False)
@@ -22,13 +22,13 @@ def test_names_and_make_probe():
 
 
 def test_unknown_task_lists_names():
-    with pytest.raises(KeyError, match=r"unknown task 'stand-turn'; choose one of: probe, "):
+    with pytest.raises(KeyError, match=r"unknown task 'stand-turn'; choose one of: door, probe, "):
         envs.make("stand-turn")
 
 
 def test_unimplemented_task():
-    with pytest.raises(NotImplementedError, match="task 'door' is not implemented yet"):
-        envs.make("door")
+    with pytest.raises(NotImplementedError, match="task 'slope' is not implemented yet"):
+        envs.make("slope")
 
 
 def test_unknown_override_lists_keys():
