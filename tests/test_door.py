@@ -350,17 +350,19 @@ def test_a_door_pushed_by_a_scripted_force_opens_and_succeeds(env, reset, step):
 
 @pytest.mark.slow
 def test_eval_protocol_on_a_vec_env():
-    """The protocol's collect on 2 envs × 1 episode of 40 steps (zero policy): every
-    episode ends (hand_down or a fall) without success, and every row is there."""
+    """The protocol's collect on 2 envs × 1 episode of 40 steps (zero policy), right and
+    left (each condition is one compile, ~3 min on 2 cores): no episode succeeds (t ≤
+    150), and the rows are those of the settings."""
     from symmrl.evaluation import evaluate_protocol
 
     def make_env(over):
         return E.make("door", num_envs=2, episode_length=40, **over)
 
     policy = lambda p, obs: (jnp.zeros((obs.shape[0], 12)), jnp.zeros(12))
-    res = evaluate_protocol(de.PROTOCOL, make_env, policy, jnp.zeros(1), episodes=1, discard=0)
-    assert set(res["summary"]) == {"right", "left", "ood_right", "ood_left", "rsi/right-left",
-                                   "rsi/ood_right-ood_left", "summary"}
+    res = evaluate_protocol(de.PROTOCOL, make_env, policy, jnp.zeros(1), episodes=1, discard=0,
+                            settings=de.DoorEval(ood=False))
+    assert set(res["summary"]) == {"right", "left", "rsi/right-left", "summary"}
+    assert set(res["summary"]["summary"]) == {"mean_sr", "rsi"}
     assert res["summary"]["right"]["sr"]["mean"] == 0.0
     assert res["summary"]["right"]["episodes"]["mean"] == 2.0
 

@@ -14,6 +14,11 @@ first episode end on the two are no longer mirror images).
   python -m symmrl.view --run runs/stand_turn-eqic-s0-... --out eqic.rrd
   rerun stand_turn.rrd          # open the recording
 
+For door the env (side=right, the default) pushes a right door and its twin the mirror
+image, a left door: ``--twin-offset 3 --plot door.png`` draws the two apart and plots
+the hinge angle and base x of both against time (``--twin-policy``: the policy drives
+the left door itself).
+
 Noise and domain randomization are off unless ``--randomize``.
 """
 
@@ -60,6 +65,10 @@ class ViewCLI:
     closed loop: it stays at rounding for eqic and grows for ppo/aug."""
     out: str = "rollout.rrd"
     """Output .rrd file."""
+    plot: str | None = None
+    """Also write a PNG of the task's traces against time for the env and its twin
+    (door: hinge angle and base x; needs the plot extra). The task's ``trace(qpos)``
+    names them; without one, the base height."""
     compile_cache: str = compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off)."""
 
@@ -80,6 +89,9 @@ class Recording:
     done: np.ndarray
     mirror_error: np.ndarray
     dt: float
+    mocap_pos: np.ndarray | None = None
+    """``[T, E, nmocap, 3]`` mocap body positions (e.g. the door's root), if any"""
+    mocap_quat: np.ndarray | None = None
 
     def first_episode(self) -> int:
         """Steps recorded before the env's first episode end (at least 1). The end step
@@ -132,14 +144,17 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
             err = (jnp.max(jnp.abs(s.obs[1] - sym.obs(s.obs[0]))) if args.twin
                    else jnp.zeros(()))
             done = jnp.maximum(s.terminated, s.truncated)
-            return s, (s.data.qpos, s.reward, done, err)
+            return s, (s.data.qpos, s.reward, done, err, s.data.mocap_pos, s.data.mocap_quat)
 
         _, out = jax.lax.scan(step, s, jax.random.split(k_act, args.steps))
         return out
 
-    qpos, reward, done, err = jax.device_get(jax.jit(go)(jax.random.PRNGKey(args.seed)))
+    qpos, reward, done, err, mpos, mquat = jax.device_get(
+        jax.jit(go)(jax.random.PRNGKey(args.seed)))
+    mocap = pure.mj_model.nmocap > 0
     rec = Recording(np.asarray(qpos), np.asarray(reward), np.asarray(done),
-                    np.asarray(err), float(getattr(pure, "dt", 0.02)))
+                    np.asarray(err), float(getattr(pure, "dt", 0.02)),
+                    np.asarray(mpos) if mocap else None, np.asarray(mquat) if mocap else None)
     return pure, rec
 
 
@@ -152,12 +167,16 @@ _SHAPES = {
 }
 
 
-def geom_poses(model: mujoco.MjModel, qpos: np.ndarray,
-               data: mujoco.MjData | None = None) -> tuple[np.ndarray, np.ndarray]:
+def geom_poses(model: mujoco.MjModel, qpos: np.ndarray, data: mujoco.MjData | None = None,
+               mocap_pos: np.ndarray | None = None,
+               mocap_quat: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World positions ``[G, 3]`` and rotation matrices ``[G, 3, 3]`` of every geom at
-    ``qpos`` (MuJoCo forward kinematics on the CPU; ``data``: scratch to reuse)."""
+    ``qpos`` and the mocap poses (MuJoCo forward kinematics on the CPU; ``data``:
+    scratch to reuse)."""
     data = mujoco.MjData(model) if data is None else data
     data.qpos[:] = qpos
+    if mocap_pos is not None:
+        data.mocap_pos[:], data.mocap_quat[:] = mocap_pos, mocap_quat
     mujoco.mj_kinematics(model, data)
     return data.geom_xpos.copy(), data.geom_xmat.reshape(-1, 3, 3).copy()
 
@@ -223,7 +242,9 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
         stream.set_time("step", sequence=t)
         stream.set_time("time", duration=t * rec.dt)
         for e, who in enumerate(names):
-            pos, mats = geom_poses(model, rec.qpos[t, e], scratch)
+            mocap = ((rec.mocap_pos[t, e], rec.mocap_quat[t, e]) if rec.mocap_pos is not None
+                     else (None, None))
+            pos, mats = geom_poses(model, rec.qpos[t, e], scratch, *mocap)
             if who == "twin":
                 pos = pos + np.array([twin_offset, 0.0, 0.0])
             for shape, arch in _geom_archetypes(model, groups, pos, mats).items():
@@ -233,6 +254,37 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: flo
         if E == 2:
             stream.log("mirror_error", rr.Scalars(float(rec.mirror_error[t])))
     stream.flush()
+
+
+def traces(pure: Any, rec: Recording) -> dict[str, np.ndarray]:
+    """``{name: [T, E]}``: the task's ``trace(qpos)`` series, else the base height."""
+    if hasattr(pure, "trace"):
+        return {k: np.asarray(v) for k, v in pure.trace(rec.qpos).items()}
+    return {"base height, m": rec.qpos[..., 2]}
+
+
+def write_plot(pure: Any, rec: Recording, path: str, labels=("env", "twin")) -> None:
+    """A PNG of `traces` against time, one panel per series, env and twin as lines."""
+    from symmrl._extras import require
+
+    matplotlib = require("matplotlib", "plot")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = traces(pure, rec)
+    t = np.arange(rec.qpos.shape[0]) * rec.dt
+    fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.6 * len(series)), sharex=True,
+                             squeeze=False)
+    for ax, (name, v) in zip(axes[:, 0], series.items()):
+        for e in range(v.shape[1]):
+            ax.plot(t, v[:, e], label=labels[e], lw=1.5, ls="-" if e == 0 else "--")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend()
+    axes[-1, 0].set_xlabel("time, s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _rerun():
@@ -259,6 +311,9 @@ def main(argv: list[str] | None = None) -> int:
         return code
     args, pure, rec = out
     write_rrd(pure.mj_model, rec, args.out, args.twin_offset)
+    if args.plot:
+        write_plot(pure, rec, args.plot)
+        print(f"wrote {args.plot}")
     upto = rec.first_episode()
     if args.twin:
         print(f"mirror error (max |obs(twin) - rho obs(env)|) over the first episode "

@@ -312,6 +312,11 @@ class Door(lg.LeggedEnv):
         new_sh = {**sh, "cl": jnp.broadcast_to(cl, done.shape)}
         return state.replace(info={**state.info, "shared": new_sh})
 
+    def trace(self, qpos) -> dict[str, jax.Array]:
+        """Series to plot from ``qpos [..., nq]`` (`symmrl.view --plot`)."""
+        return {"hinge angle, rad": qpos[..., self.door.hinge_qadr],
+                "base x, m": qpos[..., 0]}
+
     # ------------------------------------------------------------------ mirror
     def mirror_state(self, state: State) -> State:
         """`LeggedEnv.mirror_state` plus the door's pose (`door_scene.mirror_pose`): the
