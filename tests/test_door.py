@@ -140,6 +140,10 @@ def test_placement_in_the_world(env, reset):
                                atol=1e-6)
     opened = _forward(env, s.data.replace(qpos=s.data.qpos.at[19].set(0.5)))
     assert opened.geom_xpos[g][0] > d.geom_xpos[g][0] + 0.1  # swings away, +x
+    # at the start only feet touch the floor; nothing touches the door
+    touching = {(mj.geom(c.geom1).name, mj.geom(c.geom2).name)
+                for c in _forward(env, s.data).contact if c.dist < 0}
+    assert touching and all(a == "floor" and b in cd2.FOOT_NAMES for a, b in touching)
 
 
 # --------------------------------------------------------------------------- observation
