@@ -1,17 +1,19 @@
-"""Task throughput (stand_turn, dribble, ...): the full VecEnv vs bare MJX physics of the
-same model.
+"""Task throughput (stand_turn, door, dribble, ...): the full VecEnv vs bare MJX physics of
+the same model.
 
 For each batch size, one compile of each of:
   env:  a jitted ``lax.scan`` of ``--steps`` policy steps with random actions through
         ``make(task, num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
   bare: vmapped bare physics of the same (nominal) model, 4 ``mjx.step`` substeps per
-        policy step, ctrl = joint targets of random actions; no obs, reward or reset work.
+        policy step, ctrl = joint targets of random actions; no obs, reward or reset work
+        (door: the door placed as at the env's reset, nominal door parameters).
 Both start from the same reset state. After one warm-up call each, ``--reps`` timed calls
 alternate env and bare (so load changes hit both alike); medians are reported.
 Steps/s counts policy steps (env transitions): N × steps / time.
 
   python benchmarks/env_throughput.py --num-envs 4096 8192 16384 --steps 100
   python benchmarks/env_throughput.py --task dribble --num-envs 3000 4096
+  python benchmarks/env_throughput.py --task door --num-envs 8192
   python benchmarks/env_throughput.py --num-envs 8192 --compare solver_iterations=1 \
       solver_contacts=support 'solver_contacts=support solver_iterations=1'
 

@@ -10,10 +10,7 @@ from symmrl.envs import probe, registry
 
 
 def test_names_and_make_probe():
-    assert {"dribble", "probe", "stand_turn"} <= set(envs.names())
-    # tasks not written yet are listed only on request (and make() says so)
-    assert not {"door", "slope"} & set(envs.names())
-    assert {"door", "dribble", "slope"} <= set(envs.names(planned=True))
+    assert {"door", "dribble", "probe", "stand_turn"} <= set(envs.names())
     env = envs.make("probe", episode_length=7)
     assert isinstance(env, probe.Probe) and env.episode_length == 7
     venv = envs.make("probe", num_envs=2, randomize=False)
@@ -22,13 +19,20 @@ def test_names_and_make_probe():
 
 
 def test_unknown_task_lists_names():
-    with pytest.raises(KeyError, match=r"unknown task 'stand-turn'; choose one of: dribble, probe, "):
+    names = ", ".join(envs.names())
+    assert names.startswith("door, dribble, probe")
+    with pytest.raises(KeyError, match=rf"unknown task 'stand-turn'; choose one of: {names}"):
         envs.make("stand-turn")
 
 
-def test_unimplemented_task():
-    with pytest.raises(NotImplementedError, match="task 'door' is not implemented yet"):
-        envs.make("door")
+def test_unimplemented_task(monkeypatch):
+    # a built-in task not written yet (registered as None) is listed only on request,
+    # and make() says so
+    monkeypatch.setitem(registry._REGISTRY, "walk_on_hands", None)
+    assert "walk_on_hands" not in envs.names()
+    assert "walk_on_hands" in envs.names(planned=True)
+    with pytest.raises(NotImplementedError, match="task 'walk_on_hands' is not implemented yet"):
+        envs.make("walk_on_hands")
 
 
 def test_unknown_override_lists_keys():
