@@ -2,6 +2,7 @@
 (reward terms, curriculum)."""
 
 import jax
+import jax.extend.core
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -190,7 +191,7 @@ def test_physics_matmul_precision_applies_to_the_physics_step_only():
         for e in jaxpr.eqns:
             if e.primitive.name == "dot_general":
                 eqns.append(e.params.get("precision"))
-            for sub in jax.core.jaxprs_in_params(e.params):
+            for sub in jax.extend.core.jaxprs_in_params(e.params):
                 walk(sub)
 
     walk(jax.make_jaxpr(env.step)(s, jnp.zeros(12)).jaxpr)
