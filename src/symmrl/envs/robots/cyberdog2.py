@@ -95,7 +95,7 @@ PHYSICS = {
 }
 """Physics profiles: defaults for the solver fields of a task config left at None."""
 
-SCENES = ("flat",)
+SCENES = ("flat", "slope")
 """Scene files ``assets/mjcf/cyberdog2/scene_<name>.xml``."""
 
 CYBERDOG2 = Robot(
