@@ -1,4 +1,4 @@
-# Slope walking, reference hyperparameters (SymmLoco cyber2_walk_slope config; docs/deviations.md, PPO). The slope task is not implemented yet.
+# Slope walking, reference hyperparameters (SymmLoco cyber2_walk_slope config; docs/deviations.md, PPO, and the slope section).
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: slope
 total_steps: 5898240000    # 30000 iterations x 8192 envs x 24 steps

@@ -54,14 +54,14 @@ def test_config_finds_a_preset_by_name_and_lists_them(capsys):
     assert train.main(["--config", "nope"]) == 2
     err = capsys.readouterr().err
     assert err == ("error: --config nope: no such file, and no preset of that name; presets: "
-                   "probe, stand_turn, stand_turn_reference\n")
+                   "probe, slope, stand_turn, stand_turn_reference\n")
 
 
 def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
     assert train.main(["--help"]) == 0
     out = _flat(capsys.readouterr().out)
-    assert "tasks: probe, stand_turn." in out
-    for planned in ("door", "dribble", "slope"):
+    assert "tasks: probe, slope, stand_turn." in out
+    for planned in ("door", "dribble"):
         assert planned not in out
     assert "3 stopped early by SIGTERM, Ctrl-C or --time-limit" in out
     assert "--num-envs INT Parallel environments per seed. (default: 64)" in out
@@ -69,13 +69,14 @@ def test_help_lists_only_tasks_that_exist_and_the_exit_codes(capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--task", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                         "stand_turn"),
+                         "slope, stand_turn"),
     (["--task", "stand-turn"], "error: unknown task 'stand-turn'; choose one of: probe, "
-                               "stand_turn"),
+                               "slope, stand_turn"),
     (["--config", "door"], "error: task 'door' is not implemented yet; choose one of: probe, "
-                           "stand_turn"),  # its preset is kept for when it is written
+                           "slope, stand_turn"),  # its preset is kept for when it is written
     (["--config", "nope.yaml"], "error: --config nope.yaml: no such file, and no preset of "
-                                "that name; presets: probe, stand_turn, stand_turn_reference"),
+                                "that name; presets: probe, slope, stand_turn, "
+                                "stand_turn_reference"),
 ])
 def test_bad_task_or_preset_is_one_line_and_exit_2(argv, message, capsys):
     assert train.main(argv) == 2

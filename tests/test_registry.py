@@ -10,9 +10,9 @@ from symmrl.envs import probe, registry
 
 
 def test_names_and_make_probe():
-    assert {"probe", "stand_turn"} <= set(envs.names())
+    assert {"probe", "slope", "stand_turn"} <= set(envs.names())
     # tasks not written yet are listed only on request (and make() says so)
-    assert not {"door", "dribble", "slope"} & set(envs.names())
+    assert not {"door", "dribble"} & set(envs.names())
     assert {"door", "dribble", "slope"} <= set(envs.names(planned=True))
     env = envs.make("probe", episode_length=7)
     assert isinstance(env, probe.Probe) and env.episode_length == 7

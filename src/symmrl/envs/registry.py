@@ -44,7 +44,7 @@ _BUILTIN: dict[str, str | None] = {
     "door": None,
     "dribble": None,
     "probe": "symmrl.envs.probe",
-    "slope": None,
+    "slope": "symmrl.envs.slope",
     "stand_turn": "symmrl.envs.stand_turn",
 }
 """Built-in task → its module (defining ``TASK``); None: not implemented yet."""

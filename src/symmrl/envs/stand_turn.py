@@ -75,9 +75,13 @@ class StandTurn(lg.LeggedEnv):
     critic_obs_size = property(lambda self: FRAME_SPEC.size + EXTRAS_SPEC.size)
     episode_length = property(lambda self: self.config.episode_length)
     history_length = property(lambda self: self.config.history_length)
+    scene = "flat"
+    """The robot's scene (``scene_<name>.xml``)."""
+    task_uniforms = 0
+    """Extra U(0, 1) draws of `reset` for `_reset_task` (a subclass's; none here)."""
 
     def __init__(self, config: StandTurnConfig = StandTurnConfig(), *, randomize: bool = True):
-        super().__init__(CYBERDOG2, "flat", config, randomize=randomize)
+        super().__init__(CYBERDOG2, self.scene, config, randomize=randomize)
         self.info_spec = self.legged_info + TASK_INFO
         self._contact_idx = self.tracked_index(CONTACT_BODIES)
         self._term_idx = self.tracked_index(TERMINATE_BODIES)
@@ -87,10 +91,16 @@ class StandTurn(lg.LeggedEnv):
         self._lower = np.asarray(CYBERDOG2.joint_lower)
         self._upper = np.asarray(CYBERDOG2.joint_upper)
         self._soft = rw.soft_limits(self._lower, self._upper, 0.95)
-        self._test = config.eval_turn is not None
+        self._test = self.test_mode
+        self._resample = not self._test  # commands resampled every resample_steps
         self._noise = randomize and not self._test
         self._push = self._push and not self._test
         self._curriculum = config.curriculum and not self._test
+
+    @property
+    def test_mode(self) -> bool:
+        """Evaluation commands, no curricula, pushes or obs noise (``eval_turn`` set)."""
+        return self.config.eval_turn is not None
 
     @property
     def symmetry(self) -> MDPSymmetry:
@@ -133,13 +143,15 @@ class StandTurn(lg.LeggedEnv):
         uniform draw for q, q̇, motor gains, command and noise; no `mjx.forward`."""
         k_info, k_dr, k_u = jax.random.split(key, 3)
         cfg = self.config
-        u = jax.random.uniform(k_u, (self.reset_uniforms + 3 + FRAME_SPEC.size,))
-        data, legged, rest = self.reset_state(k_dr, u, CYBERDOG2.pose("sit"), cfg.base_z)
-        u_cmd, u_noise = jnp.split(rest, [3])
+        n = self.reset_uniforms + 3 + FRAME_SPEC.size + self.task_uniforms
+        data, legged, rest = self.reset_state(k_dr, jax.random.uniform(k_u, (n,)),
+                                              CYBERDOG2.pose("sit"), cfg.base_z)
+        u_cmd, u_noise, u_task = jnp.split(rest, [3, 3 + FRAME_SPEC.size])
+        data, task_info = self._reset_task(data, u_task)
         shared = {"step": jnp.zeros((), jnp.int32),
                   "cl": jnp.asarray(cfg.cl_init if self._curriculum else 1.0, float),
-                  "cmd_range": jnp.array([-cfg.vx_range, cfg.vx_range, 0.0, 0.0])}
-        info = self.info_spec.build({
+                  "cmd_range": self._initial_cmd_range()}
+        info = self.info_spec.build({**task_info,
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32),
             "clock": jnp.asarray(cfg.init_clock % 1.0, lg.default_float()), "shared": shared,
             "cmd": self._sample_cmd(u_cmd, lg.heading(data.qpos[3:7]), shared["cmd_range"]),
@@ -151,10 +163,24 @@ class StandTurn(lg.LeggedEnv):
         frame = self._noisy(u_noise, frame)
         metrics = {f"reward/{f.name}": jnp.zeros(())
                    for f in dataclasses.fields(cfg.reward_scales)}
-        metrics.update({k: jnp.zeros(()) for k in (*_EVAL_KEYS, *_TERM_KEYS)})
+        keys = (*_EVAL_KEYS, *_TERM_KEYS, *self.extra_metrics)
+        metrics.update({k: jnp.zeros(()) for k in keys})
         return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
                      reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
                      info=info, metrics=metrics)
+
+    extra_metrics: tuple[str, ...] = ()
+    """A subclass's further ``metrics`` keys (zeros at reset, set by its `step`)."""
+
+    def _reset_task(self, data, u: jax.Array) -> tuple[object, dict]:
+        """A subclass's hook: the reset physics state and its own info entries, from its
+        ``task_uniforms`` draws ``u``; stand_turn has none."""
+        return data, {}
+
+    def _initial_cmd_range(self) -> jax.Array:
+        """``[4]`` the command ranges (vx lo, hi, vy lo, hi) at the start of training."""
+        vx = self.config.vx_range
+        return jnp.array([-vx, vx, 0.0, 0.0])
 
     def carry_over(self, old: State, new: State) -> State:
         """Also carries the finished episode's tracking sum (command curriculum) and
@@ -183,7 +209,7 @@ class StandTurn(lg.LeggedEnv):
         shared = {**info["shared"], "step": info["shared"]["step"] + 1}
         k = self.kinematics(sim)
         cmd = info["cmd"]
-        if not self._test:
+        if self._resample:
             resample = t % cfg.resample_steps == 0
             new = self._sample_cmd(u_cmd, k.heading, shared["cmd_range"])
             cmd = jax.tree.map(lambda n, o: jnp.where(resample, n, o), new, cmd)
@@ -194,18 +220,20 @@ class StandTurn(lg.LeggedEnv):
             "feet_init": jnp.where(t == 1, k.feet, info["feet_init"]),
             "contacts": (k.fnorm[self._contact_idx] > 0.1).astype(k.fnorm.dtype),
         }
-        causes = self._terminations(t, sim, k)
+        hf = self.terrain_height(info, k.feet[:, :2])
+        causes = self._terminations(t, sim, k, hf)
         terminated = jnp.any(jnp.stack(list(causes.values())))
 
         c = lg.upright_cos(k.quat, cfg.upright_vec)
         err_h = lg.wrap_angle(cmd["heading"] - k.heading)
-        terms = self._reward_terms(info, nxt, c, err_h, sim, k)
+        terms = self._reward_terms(info, nxt, c, err_h, sim, k, hf)
         reward = jnp.maximum(sum(terms.values()), 0.0)
         metrics = {f"reward/{name}": v for name, v in terms.items()}
         metrics.update({
             "eval/heading_error": jnp.abs(err_h), "eval/pos_power": sim.pos_power,
             "eval/speed_xy": jnp.linalg.norm(sim.data.qvel[0:2]),
-            "eval/upright": (c > 0.9).astype(c.dtype), "eval/rear_height": sim.data.qpos[2],
+            "eval/upright": (c > 0.9).astype(c.dtype),
+            "eval/rear_height": sim.data.qpos[2] - jnp.mean(hf[2:]),
         })
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
 
@@ -219,29 +247,34 @@ class StandTurn(lg.LeggedEnv):
             terminated=terminated.astype(reward.dtype), truncated=jnp.zeros(()),
             info=nxt, metrics=metrics)
 
-    def _terminations(self, t, sim: lg.Simulated, k: lg.Kinematics) -> dict[str, jax.Array]:
-        """Each termination cause's flag (the reference's, with 30 steps to stand up)."""
+    def _terminations(self, t, sim: lg.Simulated, k: lg.Kinematics,
+                      hf: jax.Array) -> dict[str, jax.Array]:
+        """Each termination cause's flag (the reference's, with 30 steps to stand up);
+        ``hf [L]`` is the terrain height under each foot (`terrain_height`)."""
         touch = jnp.any(k.fnorm[self._term_idx] > 1.0)
         allowed = (t <= 30) & jnp.any(k.fnorm[self._allowed_idx] > 1.0)
         margin = 5.0 * math.pi / 180.0
         near_limit = jnp.any((k.q < self._lower + margin) | (k.q > self._upper - margin))
         early = (t > 3) & (t <= 30)
-        stand_air = early & jnp.any(k.feet[2:, 2] > 0.06)
+        stand_air = early & jnp.any(k.feet[2:, 2] - hf[2:] > 0.06)
         abrupt = early & jnp.any(jnp.abs(k.q - sim.q_pre) > 0.3)
         return {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
                 "stand_air": stand_air, "abrupt": abrupt}
 
-    def _reward_terms(self, prev, nxt, c, err_h, sim: lg.Simulated,
-                      k: lg.Kinematics) -> dict[str, jax.Array]:
+    def _reward_terms(self, prev, nxt, c, err_h, sim: lg.Simulated, k: lg.Kinematics,
+                      hf: jax.Array) -> dict[str, jax.Array]:
         """Every reward term × its curriculum scale × dt, from the previous info, the
-        step's new info entries, the upright cosine and the heading error."""
-        t, z, cmd, clock = nxt["t"], sim.data.qpos[2], nxt["cmd"], nxt["clock"]
+        step's new info entries, the upright cosine, the heading error and the terrain
+        height under each foot ``hf [L]``; heights are above the terrain (the base's
+        above the mean under the rear feet), as the reference's."""
+        t, cmd, clock = nxt["t"], nxt["cmd"], nxt["clock"]
+        z = sim.data.qpos[2] - jnp.mean(hf[2:])
         gate = (c > 0.9) * (jnp.clip(z, 0.25, 0.35) - 0.25) / 0.1
         v_yaw = lg.quat_rotate_inv(lg.yaw_quat(k.quat), sim.data.qvel[0:3])
         raw = {
-            "feet_slip": rw.r_feet_slip(k.foot_v[:, :2], k.foot_w[:, 2], k.feet[:, 2]),
+            "feet_slip": rw.r_feet_slip(k.foot_v[:, :2], k.foot_w[:, 2], k.feet[:, 2] - hf),
             "feet_clearance_cmd_linear": rw.r_feet_clearance(
-                k.feet[2:, 2], jnp.stack([clock, clock + 0.5]), t),
+                k.feet[2:, 2], jnp.stack([clock, clock + 0.5]), t, hf[2:]),
             "collision": rw.r_collision(nxt["contacts"], t),
             "torque_limits": rw.r_torque_limits(sim.tau),
             "tracking_lin_vel": jnp.exp(-((cmd["vx"] - v_yaw[0]) ** 2
@@ -257,7 +290,7 @@ class StandTurn(lg.LeggedEnv):
             "dof_pos_limits": rw.r_dof_pos_limits(k.q, *self._soft),
             "upright": rw.r_upright(c),
             "lift_up_linear": rw.r_lift_up_linear(z),
-            "foot_shift": rw.r_foot_shift(k.feet, nxt["feet_init"], t),
+            "foot_shift": rw.r_foot_shift(k.feet, nxt["feet_init"], t, hf[2:, None]),
         }
         scales = rw.curriculum_scales(dataclasses.asdict(self.config.reward_scales),
                                       nxt["shared"]["cl"])
@@ -278,14 +311,22 @@ class StandTurn(lg.LeggedEnv):
         lin = jnp.sum(done * state.info["final_track_lin"]) / jnp.maximum(n, 1.0)
         good = lin / cfg.episode_length > 0.8 * cfg.reward_scales.tracking_lin_vel * self.dt
         widen = (step % cfg.episode_length == 0) & (n > 0) & good
-        lim = cfg.max_curriculum
-        grow = jnp.array([-0.2, 0.2, -0.2, 0.2]) * jnp.array([1, 1, cfg.widen_vy, cfg.widen_vy])
         rng = sh["cmd_range"][0]
-        rng = jnp.where(widen, jnp.clip(rng + grow, -lim, lim), rng)
+        rng = jnp.where(widen, widen_ranges(rng, cfg.widen_vy, cfg.max_curriculum), rng)
         b = done.shape[0]
         new_sh = {**sh, "cl": jnp.broadcast_to(cl, (b,)),
                   "cmd_range": jnp.broadcast_to(rng, (b, 4))}
         return state.replace(info={**state.info, "shared": new_sh})
+
+
+def widen_ranges(rng: jax.Array, widen_vy: bool, lim: float) -> jax.Array:
+    """The reference's command-curriculum step on ``rng [4]`` (vx lo, hi, vy lo, hi): each
+    lower bound −0.2 clipped to [−lim, 0], each upper +0.2 clipped to [0, lim]; vy only
+    with ``widen_vy``."""
+    grow = jnp.array([-0.2, 0.2, -0.2, 0.2]) * jnp.array([1, 1, widen_vy, widen_vy])
+    lo = jnp.array([-lim, 0.0, -lim, 0.0])
+    hi = jnp.array([0.0, lim, 0.0, lim])
+    return jnp.clip(rng + grow, lo, hi)
 
 
 def make_env(config: StandTurnConfig, *, randomize: bool = True) -> StandTurn:

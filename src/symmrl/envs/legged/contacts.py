@@ -4,7 +4,8 @@
 Isaac Gym's ``net_contact_forces``). With ``solver_contacts="support"`` only the
 robot's support bodies keep solver contacts; the other collision geoms are taken out
 of the solver (`geometric_contacts`) and their floor contacts found geometrically
-(`floor_distance` < 0), standing for a force of `GEOMETRIC_FORCE`.
+(`floor_distance` < 0, or `plane_distance` < 0 for further terrain planes such as the
+slope's incline), standing for a force of `GEOMETRIC_FORCE`.
 """
 
 from __future__ import annotations
@@ -68,6 +69,36 @@ def floor_distance(m: mujoco.MjModel, geoms: np.ndarray, xpos: jax.Array,
     box = z - jnp.sum(jnp.abs(rz) * size, axis=-1)
     return jnp.where(jnp.asarray(types == sph), sphere,
                      jnp.where(jnp.asarray(types == cap), capsule, box))
+
+
+def plane_distance(m: mujoco.MjModel, geoms: np.ndarray, xpos: jax.Array, xmat: jax.Array,
+                   plane_pos: jax.Array, plane_mat: jax.Array) -> jax.Array:
+    """``[len(geoms)]`` signed distance of each geom (sphere, capsule or box) to the
+    half-space below a plane geom of any pose (``plane_pos [3]``, ``plane_mat [3, 3]``:
+    its ``d.geom_xpos``, ``d.geom_xmat``; the normal is the plane's local z). Negative =
+    penetrating. `floor_distance` is the case of the horizontal plane."""
+    geoms = np.asarray(geoms, int)
+    types = m.geom_type[geoms].astype(int)
+    kind = mujoco.mjtGeom
+    sph, cap = int(kind.mjGEOM_SPHERE), int(kind.mjGEOM_CAPSULE)
+    size = jnp.asarray(m.geom_size[geoms])
+    n = plane_mat[:, 2]
+    z = (xpos[geoms] - plane_pos) @ n
+    rn = jnp.einsum("j,gjk->gk", n, xmat[geoms])  # the normal component of each local axis
+    sphere = z - size[:, 0]
+    capsule = z - jnp.abs(rn[:, 2]) * size[:, 1] - size[:, 0]
+    box = z - jnp.sum(jnp.abs(rn) * size, axis=-1)
+    return jnp.where(jnp.asarray(types == sph), sphere,
+                     jnp.where(jnp.asarray(types == cap), capsule, box))
+
+
+def terrain_planes(mj: mujoco.MjModel, ids: RobotIds) -> np.ndarray:
+    """The scene's collidable world plane geoms other than the floor (e.g. the slope's
+    incline): `LeggedEnv`'s geometric contacts test the union of their half-spaces."""
+    plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
+    return np.array([g for g in range(mj.ngeom)
+                     if mj.geom_bodyid[g] == 0 and mj.geom_type[g] == plane
+                     and mj.geom_contype[g] > 0 and g != int(ids.floor)], int)
 
 
 def geometric_contacts(mj: mujoco.MjModel, ids: RobotIds,

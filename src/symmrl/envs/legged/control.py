@@ -9,6 +9,8 @@ at most 1 per substep).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
@@ -54,7 +56,8 @@ def delay_push(robot: Robot, delay: dict, action: jax.Array, feet_z: jax.Array,
 
 
 def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Array,
-                 delay: dict, motor: dict, feet_z: jax.Array, ids: RobotIds):
+                 delay: dict, motor: dict, feet_z: jax.Array, ids: RobotIds,
+                 terrain: Callable[[jax.Array], jax.Array] | None = None):
     """Runs the ``robot.n_substeps`` substeps of one policy step with the delayed PD law.
 
     ``ctrl`` is the joint *target* ``q0 + action_scale·a_delayed`` and each ``mjx.step``
@@ -66,8 +69,11 @@ def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Arr
       model: this env's (randomized) model; the gains of ``motor`` are written here.
       data: physics state.
       action: ``[J]`` policy action. delay: `init_delay` state. motor: gain factors.
-      feet_z: ``[L]`` foot heights known before the first substep (MJX computes body
-        positions at the start of each ``mjx.step``, so they lag the state by one substep).
+      feet_z: ``[L]`` foot heights above the terrain known before the first substep (MJX
+        computes body positions at the start of each ``mjx.step``, so they lag the state
+        by one substep).
+      terrain: ``xy [L, 2] -> [L]`` terrain height under the feet, for the swing test;
+        None: the floor z = 0.
 
     Returns:
       (data, delay, feet_z, aux) with aux = {"tau": last substep torques [J],
@@ -82,6 +88,8 @@ def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Arr
         d = mjx.step(model, d.replace(ctrl=robot.joint_targets(applied)))
         tau = d.actuator_force  # the PD law at this substep's (q, q̇), clipped
         fz = d.xpos[ids.feet, 2]
+        if terrain is not None:
+            fz = fz - terrain(d.xpos[ids.feet, :2])
         return (d, dl, fz), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
 
     (data, delay, feet_z), (tau, power, applied) = jax.lax.scan(

@@ -101,11 +101,13 @@ def physx_friction(mu_robot, mu_floor):
     return 0.5 * (mu_robot + mu_floor)
 
 
-def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -> mjx.Model:
+def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float,
+             terrain_geoms=()) -> mjx.Model:
     """The model of one env: DR parameters written into the randomized fields.
 
     Friction: MuJoCo takes the higher-priority geom's friction (the floor, priority 1),
-    so the floor gets PhysX's average ``(μ_robot + μ_floor)/2``. Link masses: offsets
+    so the floor (and each of ``terrain_geoms``, further ground geoms of priority 1 such
+    as the slope's incline) gets PhysX's average ``(μ_robot + μ_floor)/2``. Link masses: offsets
     added, inertia scaled by the mass ratio. Restitution has no MuJoCo counterpart and
     only enters the critic observation (docs/deviations.md). Written with static masks
     and index maps (elementwise ops that fuse) rather than scatters.
@@ -125,6 +127,7 @@ def apply_dr(model: mjx.Model, ids: RobotIds, dr: dict, floor_friction: float) -
     trunk[ids.trunk] = True
     floor = np.zeros(model.geom_friction.shape, bool)
     floor[ids.floor, 0] = True
+    floor[np.asarray(terrain_geoms, int), 0] = True
     dof = np.zeros(model.dof_damping.shape[0], bool)
     dof[ids.dadr] = True
     dof_idx = np.zeros(model.dof_damping.shape[0], np.int32)

@@ -27,6 +27,8 @@ from symmrl.envs.legged.contacts import (
     contact_forces,
     floor_distance,
     geometric_contacts,
+    plane_distance,
+    terrain_planes,
 )
 from symmrl.envs.legged.control import delay_info_spec, init_delay, physics_step, push
 from symmrl.envs.legged.dr import (
@@ -105,6 +107,9 @@ class LeggedEnv(Env):
 
     info_spec: InfoSpec
     """Every info entry of the task's reset dict, with its mirror (set by the task)."""
+    flat_terrain: bool = True
+    """The ground is the floor plane z = 0: `terrain_height` is 0 and the delay's swing
+    test skips the query. A task on a terrain sets False and overrides `terrain_height`."""
 
     def __init__(self, robot: Robot, scene: str, config: LeggedConfig, *,
                  randomize: bool = True):
@@ -117,6 +122,7 @@ class LeggedEnv(Env):
         mj.dof_frictionloss[ids.dadr] = nominal["frictionloss"]
         mj.dof_damping[ids.dadr] = nominal["damping"]
         self._geo_geoms = self._geo_rows = None
+        self._terrain_planes = terrain_planes(mj, ids)
         phys = config.solver_settings(robot.physics)
         if phys["solver_contacts"] == "support":
             self._geo_geoms, self._geo_rows = geometric_contacts(mj, ids, robot.support_bodies)
@@ -131,7 +137,8 @@ class LeggedEnv(Env):
             mj.opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{phys['solver'].upper()}")
         self.mj_model = mj
         self.mjx_model = mjx.put_model(mj)
-        self._nominal_model = apply_dr(self.mjx_model, ids, nominal, config.dr.floor_friction)
+        self._nominal_model = apply_dr(self.mjx_model, ids, nominal, config.dr.floor_friction,
+                                       self._terrain_planes)
         self._data0 = mjx.make_data(self.mjx_model)
         self.dt = robot.ctrl_dt
         self._push = randomize and config.push
@@ -139,7 +146,7 @@ class LeggedEnv(Env):
             InfoTerm("dr", dr_info_spec(robot), "per-env DR parameters (kept across resets)"),
             InfoTerm("motor", motor_info_spec(robot), "PD gain factors (drawn every reset)"),
             InfoTerm("delay", delay_info_spec(robot), "the action delay's state"),
-            InfoTerm("feet_z", robot.leg_rep, "[L] foot heights before the next substep"),
+            InfoTerm("feet_z", robot.leg_rep, "[L] foot heights above the terrain before the next substep"),
         ))
 
     action_size = property(lambda self: self.robot.num_joints)
@@ -148,7 +155,8 @@ class LeggedEnv(Env):
         """This env's model: DR parameters written in (the nominal model when off)."""
         if not self.randomize:
             return self._nominal_model
-        return apply_dr(self.mjx_model, self.ids, info["dr"], self.config.dr.floor_friction)
+        return apply_dr(self.mjx_model, self.ids, info["dr"], self.config.dr.floor_friction,
+                        self._terrain_planes)
 
     def tracked_index(self, names) -> np.ndarray:
         """Rows of the `contacts` arrays for body names (or aliases such as ``"base"``)."""
@@ -207,20 +215,31 @@ class LeggedEnv(Env):
         a = jnp.clip(action, -ACTION_CLIP, ACTION_CLIP)
         q_pre = state.data.qpos[self.ids.qadr]
         model = self.model(info)
+        terrain = None if self.flat_terrain else (lambda xy: self.terrain_height(info, xy))
         data, delay, feet_z, aux = physics_step(self.robot, model, state.data, a,
                                                 info["delay"], info["motor"], info["feet_z"],
-                                                self.ids)
+                                                self.ids, terrain)
         return Simulated(a, q_pre, model, data, {"delay": delay, "feet_z": feet_z},
                          aux["tau"], aux["pos_power"])
 
+    def terrain_height(self, info: dict, xy: jax.Array) -> jax.Array:
+        """``[...]`` terrain height under the points ``xy [..., 2]`` as the task reads it
+        (rewards, terminations, the delay's swing test); the flat floor: 0."""
+        return jnp.zeros(xy.shape[:-1], xy.dtype)
+
     def contacts(self, model: mjx.Model, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
         """``(force [T, 3], |force| [T])`` on each of the robot's contact bodies (last
-        substep); a geometric floor contact counts as `GEOMETRIC_FORCE` in the norm."""
+        substep); a geometric contact with the floor (or a further terrain plane of the
+        scene, `terrain_planes`) counts as `GEOMETRIC_FORCE` in the norm."""
         force = contact_forces(model, data, self.ids)
         fnorm = jnp.linalg.norm(force, axis=-1)
         if self._geo_geoms is not None:
             dist = floor_distance(self.mj_model, self._geo_geoms, data.geom_xpos,
                                   data.geom_xmat)
+            for g in self._terrain_planes:  # the solid is the union of the half-spaces
+                dist = jnp.minimum(dist, plane_distance(
+                    self.mj_model, self._geo_geoms, data.geom_xpos, data.geom_xmat,
+                    data.geom_xpos[g], data.geom_xmat[g]))
             hit = jnp.where(dist < 0, GEOMETRIC_FORCE, 0.0).astype(fnorm.dtype)
             fnorm = fnorm.at[self._geo_rows].max(hit)
         return force, fnorm
