@@ -1,8 +1,8 @@
-"""stand_turn throughput: the full VecEnv vs bare MJX physics of the same model.
+"""Task throughput (stand_turn, slope): the full VecEnv vs bare MJX physics of its model.
 
 For each batch size, one compile of each of:
   env:  a jitted ``lax.scan`` of ``--steps`` policy steps with random actions through
-        ``make("stand_turn", num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
+        ``make(task, num_envs=N)`` (all wrappers, DR, auto-reset, curricula);
   bare: vmapped bare physics of the same (nominal) model, 4 ``mjx.step`` substeps per
         policy step, ctrl = joint targets of random actions; no obs, reward or reset work.
 Both start from the same reset state. After one warm-up call each, ``--reps`` timed calls
@@ -12,6 +12,11 @@ Steps/s counts policy steps (env transitions): N × steps / time.
   python benchmarks/env_throughput.py --num-envs 4096 8192 16384 --steps 100
   python benchmarks/env_throughput.py --num-envs 8192 --compare solver_iterations=1 \
       solver_contacts=support 'solver_contacts=support solver_iterations=1'
+  python benchmarks/env_throughput.py --num-envs 8192 --compare task=slope \
+      'task=slope physics=fast'      # the slope's terrain against flat ground
+
+``task=NAME`` in a configuration picks the task (default ``--task``); the slope's bare
+physics is its scene with the level-5 incline (both terrain planes in the solver).
 
 ``vs base`` is each row's env steps/s over the first configuration's at the same size.
 """
@@ -36,8 +41,9 @@ def _compile(fn, *args):
     return compiled, time.perf_counter() - t0
 
 
-def bench(n: int, steps: int, reps: int, overrides: dict | None = None) -> dict:
-    env = E.make("stand_turn", num_envs=n, **(overrides or {}))
+def bench(n: int, steps: int, reps: int, overrides: dict | None = None,
+          task: str = "stand_turn") -> dict:
+    env = E.make(task, num_envs=n, **(overrides or {}))
     model = env.unwrapped._nominal_model
 
     def env_run(state, key):
@@ -90,8 +96,10 @@ def main(argv=None):
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
     p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
+    p.add_argument("--task", default="stand_turn", choices=("stand_turn", "slope"),
+                   help="the task of the base configuration")
     p.add_argument("--override", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
-                   help="stand_turn config override (env and bare model), e.g. "
+                   help="task config override (env and bare model), e.g. "
                         "solver_contacts=support; repeatable")
     p.add_argument("--compare", nargs="+", default=[], metavar="'KEY=VALUE ...'",
                    help="further configurations to run after the base one in the same "
@@ -102,7 +110,7 @@ def main(argv=None):
     configs = [("base", base)] + [
         (c, {**base, **_parse_kv(c.split(), p.error)}) for c in args.compare]
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
-          f"{args.steps} policy steps per call, median of {args.reps}"
+          f"task {args.task}; {args.steps} policy steps per call, median of {args.reps}"
           + (f"; base overrides {base}" if base else ""))
     width = max(len(name) for name, _ in configs)
     head = (f"{'config':<{width}} | {'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | "
@@ -111,8 +119,10 @@ def main(argv=None):
     print("-" * len(head))
     first = {}
     for name, overrides in configs:
+        overrides = dict(overrides)
+        task = overrides.pop("task", args.task)
         for n in args.num_envs:
-            r = bench(n, args.steps, args.reps, overrides)
+            r = bench(n, args.steps, args.reps, overrides, task)
             first.setdefault(n, r["env_sps"])
             print(f"{name:<{width}} | {r['envs']:>7} | {r['env_sps']:>12,.0f} | "
                   f"{r['bare_sps']:>12,.0f} | {r['ratio']:>8.3f} | "
