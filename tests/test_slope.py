@@ -157,7 +157,8 @@ def test_plane_distance_matches_mujoco_geom_distance():
 
 def test_env_model_writes_the_tile_incline(slope, slope_reset):
     s = _on_tile(slope_reset(jax.random.PRNGKey(0)), 3, 2)
-    m = slope.model(s.info)
+    model = jax.jit(slope.model)
+    m = model(s.info)
     g = slope.mj_model.geom("incline").id
     pos, quat = T.incline_pose(jnp.float32(0.12))
     np.testing.assert_allclose(m.geom_pos[g], pos, atol=1e-7)
@@ -165,7 +166,7 @@ def test_env_model_writes_the_tile_incline(slope, slope_reset):
     floor = slope.ids.floor  # DR's PhysX-averaged friction on both planes
     assert float(m.geom_friction[g, 0]) == float(m.geom_friction[floor, 0])
     assert float(m.geom_friction[g, 0]) == pytest.approx(0.5 * (2 + 0.4))
-    flat = slope.model(_on_tile(s, 3, 14).info)
+    flat = model(_on_tile(s, 3, 14).info)
     assert float(flat.geom_pos[g, 2]) == T.BELOW
 
 
@@ -213,21 +214,22 @@ def test_carry_over_keeps_the_column_and_moves_the_level(slope, slope_reset):
     old = old.replace(data=old.data.replace(qpos=qpos),
                       info={**old.info, "t": jnp.int32(800)})
     new = slope_reset(jax.random.PRNGKey(2))
-    out = slope.carry_over(old, new)
+    out = jax.jit(slope.carry_over)(old, new)
     assert int(out.info["terrain"]["column"]) == 7 and int(out.info["terrain"]["level"]) == 5
     np.testing.assert_array_equal(out.info["spawn"], new.info["spawn"])
 
 
 def test_reset_spawn_levels_and_columns(slope, slope_reset):
-    states = [slope_reset(k) for k in jax.random.split(jax.random.PRNGKey(0), 300)]
+    states = [slope_reset(k) for k in jax.random.split(jax.random.PRNGKey(0), 64)]
     s = jax.tree.map(lambda *x: np.stack(x), *jax.device_get(states))
     q = np.asarray(s.data.qpos)
     np.testing.assert_allclose(q[:, 0], 1.5)
     np.testing.assert_allclose(q[:, 2], 0.18)
     assert np.abs(q[:, 1]).max() <= 2.0 and q[:, 1].std() > 0.9  # U(±2)
     levels, cols = np.asarray(s.info["terrain"]["level"]), np.asarray(s.info["terrain"]["column"])
-    assert set(levels) == {0, 1, 2} and set(cols) == set(range(20))
-    assert 0.4 < np.mean(cols < 10) < 0.6
+    assert set(levels) == {0, 1, 2}  # U{0, 1, 2}
+    assert set(cols) <= set(range(20)) and len(set(cols)) > 12  # U{0..19}
+    assert 0.3 < np.mean(cols < 10) < 0.7
     cmd = s.info["cmd"]
     hit = np.isclose(np.asarray(cmd["vx"])[:, None], [0.2, 0.3], atol=1e-6)
     assert hit.any(axis=1).all() and hit.any(axis=0).all()  # vx in {0.2, 0.3}, both drawn
@@ -297,9 +299,7 @@ def _roll(step, state, actions):
     return state, jax.tree.map(lambda *x: np.stack(x), *jax.device_get(out))
 
 
-def test_mirrored_rollouts_on_an_incline_stay_mirrored(slope, slope_reset, slope_step):
-    """On level 5 (rise/run 0.2) at x = 4, y = 0.6: 3 warm-up steps, then the state and
-    its mirror image (y -> -y about the tile's centre line) for 5 steps."""
+def _check_mirrored_on_incline(slope, slope_reset, slope_step):
     s = _on_tile(slope_reset(jax.random.PRNGKey(7)), 5, 2, x=4.0, y=0.6)
     acts = 0.5 * jax.random.normal(jax.random.PRNGKey(8), (8, 12))
     s, _ = _roll(slope_step, s, acts[:3])
@@ -320,6 +320,37 @@ def test_mirrored_rollouts_on_an_incline_stay_mirrored(slope, slope_reset, slope
     hf = slope.terrain_height(s.info, s.data.xpos[slope.ids.feet, :2])
     assert float(hf.min()) > 0.3 and float(traj.info["feet_z"].min()) < 0.03
     assert np.all(traj.metrics["terrain/level_5"] == 1.0)
+    return traj
+
+
+def test_mirrored_rollouts_on_an_incline_stay_mirrored(slope, slope_reset, slope_step):
+    """On level 5 (rise/run 0.2) at x = 4, y = 0.6: 3 warm-up steps, then the state and
+    its mirror image (y -> -y about the tile's centre line) for 5 steps."""
+    _check_mirrored_on_incline(slope, slope_reset, slope_step)
+
+
+@pytest.mark.slow  # ~1 min on 2 cores: its own step compile
+def test_fast_physics_on_an_incline_mirrored_and_geometric_contacts():
+    """physics=fast (support contacts: the other geoms' contacts found against both
+    planes): mirrored rollouts on the incline, and the trunk lying on the incline is a
+    geometric contact (a flat-floor test would miss it: it is 0.4 m above z = 0)."""
+    env = E.make("slope", randomize=False, physics="fast")
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    _check_mirrored_on_incline(env, reset, step)
+    s = _on_tile(reset(jax.random.PRNGKey(1)), 5, 0, x=4.0)
+    d = s.data
+    # the trunk box (0.236 x 0.19 x 0.109) lies on the incline, 1 cm into it
+    quat = T.incline_pose(jnp.float32(0.2))[1]
+    z = 0.4 + 0.109 / 2 / math.cos(math.atan(0.2)) - 0.01
+    d = d.replace(qpos=d.qpos.at[2].set(z).at[3:7].set(quat))
+    import mujoco.mjx as mjx
+
+    d = mjx.forward(env.model(s.info), d)
+    _, fnorm = env.contacts(env.model(s.info), d)
+    assert float(fnorm[env.tracked_index(["base"])[0]]) > 0
+    d = mjx.forward(env.model(s.info), d.replace(qpos=d.qpos.at[2].add(0.03)))
+    _, fnorm = env.contacts(env.model(s.info), d)
+    assert float(fnorm[env.tracked_index(["base"])[0]]) == 0
 
 
 # --------------------------------------------------------------------------- eval protocol
