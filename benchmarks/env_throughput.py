@@ -1,5 +1,5 @@
-"""Task throughput (stand_turn, door, dribble, ...): the full VecEnv vs bare MJX physics of
-the same model.
+"""Task throughput (stand_turn, door, dribble, slope, ...): the full VecEnv vs bare MJX
+physics of the same model.
 
 For each batch size, one compile of each of:
   env:  a jitted ``lax.scan`` of ``--steps`` policy steps with random actions through
@@ -16,6 +16,11 @@ Steps/s counts policy steps (env transitions): N × steps / time.
   python benchmarks/env_throughput.py --task door --num-envs 8192
   python benchmarks/env_throughput.py --num-envs 8192 --compare solver_iterations=1 \
       solver_contacts=support 'solver_contacts=support solver_iterations=1'
+  python benchmarks/env_throughput.py --num-envs 8192 --compare task=slope \
+      'task=slope physics=fast'      # the slope's terrain against flat ground
+
+``task=NAME`` in a configuration picks the task (default ``--task``); the slope's bare
+physics is its scene with the level-5 incline (both terrain planes in the solver).
 
 ``vs base`` is each row's env steps/s over the first configuration's at the same size.
 """
@@ -94,7 +99,7 @@ def _parse_kv(items, error) -> dict:
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", default="stand_turn", choices=E.names(),
-                   help="the task to time (default: stand_turn)")
+                   help="the task of the base configuration (default: stand_turn)")
     p.add_argument("--num-envs", type=int, nargs="+", default=[4096, 8192, 16384])
     p.add_argument("--steps", type=int, default=100, help="policy steps per timed scan")
     p.add_argument("--reps", type=int, default=5, help="timed calls of each (median)")
@@ -109,8 +114,8 @@ def main(argv=None):
     base = _parse_kv(args.override, p.error)
     configs = [("base", base)] + [
         (c, {**base, **_parse_kv(c.split(), p.error)}) for c in args.compare]
-    print(f"task {args.task}; device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
-          f"{args.steps} policy steps per call, median of {args.reps}"
+    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}); "
+          f"task {args.task}; {args.steps} policy steps per call, median of {args.reps}"
           + (f"; base overrides {base}" if base else ""))
     width = max(len(name) for name, _ in configs)
     head = (f"{'config':<{width}} | {'envs':>7} | {'env steps/s':>12} | {'bare steps/s':>12} | "
@@ -119,8 +124,10 @@ def main(argv=None):
     print("-" * len(head))
     first = {}
     for name, overrides in configs:
+        overrides = dict(overrides)
+        task = overrides.pop("task", args.task)
         for n in args.num_envs:
-            r = bench(n, args.steps, args.reps, overrides, args.task)
+            r = bench(n, args.steps, args.reps, overrides, task)
             first.setdefault(n, r["env_sps"])
             print(f"{name:<{width}} | {r['envs']:>7} | {r['env_sps']:>12,.0f} | "
                   f"{r['bare_sps']:>12,.0f} | {r['ratio']:>8.3f} | "

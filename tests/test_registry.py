@@ -10,7 +10,7 @@ from symmrl.envs import probe, registry
 
 
 def test_names_and_make_probe():
-    assert {"door", "dribble", "probe", "stand_turn"} <= set(envs.names())
+    assert {"door", "dribble", "probe", "slope", "stand_turn"} <= set(envs.names())
     env = envs.make("probe", episode_length=7)
     assert isinstance(env, probe.Probe) and env.episode_length == 7
     venv = envs.make("probe", num_envs=2, randomize=False)

@@ -44,7 +44,7 @@ _BUILTIN: dict[str, str | None] = {
     "door": "symmrl.envs.door",
     "dribble": "symmrl.envs.dribble",
     "probe": "symmrl.envs.probe",
-    "slope": None,
+    "slope": "symmrl.envs.slope",
     "stand_turn": "symmrl.envs.stand_turn",
 }
 """Built-in task → its module (defining ``TASK``); None: not implemented yet."""

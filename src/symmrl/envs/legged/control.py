@@ -9,6 +9,8 @@ at most 1 per substep).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
@@ -55,7 +57,8 @@ def delay_push(robot: Robot, delay: dict, action: jax.Array, feet_z: jax.Array,
 
 def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Array,
                  delay: dict, motor: dict, feet_z: jax.Array, ids: RobotIds,
-                 actuator: dict | None = None):
+                 actuator: dict | None = None,
+                 terrain: Callable[[jax.Array], jax.Array] | None = None):
     """Runs the ``robot.n_substeps`` substeps of one policy step with the delayed PD law.
 
     With the default actuator (`PDServo`), ``ctrl`` is the joint *target* ``q0 +
@@ -69,9 +72,12 @@ def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Arr
       data: physics state.
       action: ``[J]`` policy action. delay: `init_delay` state. motor: motor factors
         (`symmrl.envs.legged.motor_from_uniform`).
-      feet_z: ``[L]`` foot heights known before the first substep (MJX computes body
-        positions at the start of each ``mjx.step``, so they lag the state by one substep).
+      feet_z: ``[L]`` foot heights above the terrain known before the first substep (MJX
+        computes body positions at the start of each ``mjx.step``, so they lag the state
+        by one substep).
       actuator: the actuator's state (``info["actuator"]``); None for a stateless one.
+      terrain: ``xy [L, 2] -> [L]`` terrain height under the feet, for the swing test;
+        None: the floor z = 0.
 
     Returns:
       (data, delay, feet_z, aux) with aux = {"tau": last substep torques [J],
@@ -91,6 +97,8 @@ def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Arr
         d = mjx.step(model, d.replace(ctrl=ctrl))
         tau = d.actuator_force  # the law at this substep's (q, q̇), clipped
         fz = d.xpos[ids.feet, 2]
+        if terrain is not None:
+            fz = fz - terrain(d.xpos[ids.feet, :2])
         return (d, dl, fz, st), (tau, jnp.sum(jax.nn.relu(tau * qd)), applied)
 
     (data, delay, feet_z, state), (tau, power, applied) = jax.lax.scan(
