@@ -14,7 +14,8 @@
 # "env_fast_sizes" and "train_throughput_fast" (CG 1 iteration, armature, support contacts), "train_breakdown"
 # (train_throughput with acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip), "env_door" (the door
-# task vs its bare physics, then stand_turn on the same card). TRAIN_ENV (e.g.
+# task vs its bare physics, then stand_turn on the same card), "env_tasks" (door, slope,
+# dribble and float32 physics matmuls vs stand_turn, one process). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
 # 2e9, i.e. time-limited): the same step budget for every variant. TRAIN_FLAGS: extra
 # flags for symmrl.train (e.g. "--aug-weight-norm"). Training runs
@@ -41,6 +42,10 @@ stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.p
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
 stage env_door 360 bash -c "python3 benchmarks/env_throughput.py --task door --num-envs 8192 4096 \
   16384 --steps 50 --reps 2 && python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2"
+# every task at 8192 envs against stand_turn on the same card, and the physics step at
+# full float32 matmul precision (TF32 off; issue 20's item 5): "vs base" is the ratio
+stage env_tasks 420 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --compare matmul_precision=float32 task=door task=slope task=dribble
 # solver settings at 8192 envs, one process, ratios to the reference settings ("base").
 # solver_iterations=1 is measured for the record only: it chatters at rest (MJCF README).
 stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
