@@ -81,3 +81,21 @@ def test_merge_overrides_is_deep():
     assert merge_overrides(a, b) == {"physics": "fast", "push": False,
                                      "reward_scales": {"upright": 3.0, "collision": -1.0}}
     assert a["reward_scales"]["upright"] == 2.0  # inputs untouched
+
+
+@pytest.mark.parametrize("name", envs.names())
+def test_step_keeps_the_state_structure_of_reset(name):
+    """A rollout is a `lax.scan` over the env state, so `step` must return exactly the
+    pytree `reset` does (every info entry and metric present from the start). Traced
+    only (`jax.eval_shape`), nothing is compiled."""
+    import jax
+    import jax.numpy as jnp
+
+    env = envs.make(name)
+    s = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    out = jax.eval_shape(env.step, s, jax.ShapeDtypeStruct((env.action_size,), jnp.float32))
+    assert set(out.metrics) == set(s.metrics), set(out.metrics) ^ set(s.metrics)
+    assert set(out.info) == set(s.info), set(out.info) ^ set(s.info)
+    assert jax.tree.structure(out) == jax.tree.structure(s)
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), out) == \
+        jax.tree.map(lambda x: (x.shape, x.dtype), s)

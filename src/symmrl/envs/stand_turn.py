@@ -64,6 +64,11 @@ _EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upr
               "eval/rear_height")
 _TERM_KEYS = ("term/contact", "term/joint_limit", "term/stand_air", "term/abrupt")
 """Per-step flags of each termination cause (several may hold at once)."""
+_END_KEYS = tuple(f"{EPISODE_END}{n}" for n in (
+    *(f"terminated_by/{k.removeprefix('term/')}" for k in _TERM_KEYS),
+    *(f"terminated_by/contact_{b}" for b in TERMINATE_BODIES),
+    "terminated_early", "terminated_late"))
+"""How an episode ended, read at its last step (`StandTurn._end_metrics`)."""
 
 
 class StandTurn(lg.LeggedEnv):
@@ -163,7 +168,7 @@ class StandTurn(lg.LeggedEnv):
         frame = self._noisy(u_noise, frame)
         metrics = {f"reward/{f.name}": jnp.zeros(())
                    for f in dataclasses.fields(cfg.reward_scales)}
-        keys = (*_EVAL_KEYS, *_TERM_KEYS, *self.extra_metrics)
+        keys = (*_EVAL_KEYS, *_TERM_KEYS, *_END_KEYS, *self.extra_metrics)
         metrics.update({k: jnp.zeros(()) for k in keys})
         return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
                      reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
