@@ -1,19 +1,36 @@
-"""Test-session settings and the compiled stand_turn functions several test files share.
+"""Test-session settings and the compiled functions several test files share.
 
-MJX jit on 2 CPU cores costs ~15 s per distinct function, so the pure stand_turn env
+MJX jit on 2 CPU cores costs ~15-45 s per distinct function, so the pure stand_turn env
 (DR off) and its jitted reset and step are built once per session.
+
+JAX's persistent compilation cache is on for the session, in a fresh temporary directory
+(so CI's first run and any later run see the same empty cache): a program compiled twice
+in one session, as the CLIs' programs are (every `train.main` builds its own `Trainer`),
+or by two `Trainer`s of one config, is compiled once and loaded the second time (the
+cache key is the program, not the Python function). Subprocesses do not inherit it.
 """
+
+import atexit
+import shutil
+import tempfile
 
 import jax
 import pytest
 
 from symmrl import compile_cache
 
+# Set before the first compile: JAX decides once per process whether the cache is used.
+_CACHE_DIR = tempfile.mkdtemp(prefix="symmrl-test-jax-cache-")
+atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
+jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
 
 @pytest.fixture(autouse=True)
 def _no_persistent_compile_cache(monkeypatch):
     """The CLIs turn on JAX's persistent cache in ~/.cache; tests call them in-process and
-    must not write there (and a shared cache would make tests depend on earlier runs).
+    must not write there (they keep the session's cache above; ``enable`` keeps a
+    directory already set, and it is a no-op here anyway).
     tests/test_compile_cache.py checks the real `enable` in subprocesses."""
     monkeypatch.setattr(compile_cache, "enable", lambda path=None: None)
 

@@ -12,8 +12,11 @@ import yaml
 from symmrl import eval as ev
 from symmrl import train, view
 
+# The programs of tests/test_export.py's runs (same sizes, configs/probe.yaml): with the
+# session's compile cache (tests/conftest.py) the smoke and time-limit runs load them.
 TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
-        "--actor-hidden", "8", "--critic-hidden", "8", "--no-progress", "--updates-per-call", "2"]
+        "--actor-hidden", "8", "6", "--critic-hidden", "8", "--no-progress",
+        "--updates-per-call", "2"]
 
 
 def _flat(text):
@@ -197,7 +200,8 @@ def test_time_limit_stops_with_checkpoint_and_policy_then_resumes(tmp_path, caps
     run = tmp_path / "run"
     out = capsys.readouterr().out
     assert "stopped early (time limit) at update 1/8" in out and "(exit code 3)" in out
-    assert "compiling (≈10 s; the compile cache is off) ...\ncompiled in " in out
+    # the session's compile cache is on (tests/conftest.py)
+    assert "compiling (≈10 s; cached next time) ...\ncompiled in " in out
     assert os.path.exists(run / "policy" / "policy.yaml")
     assert len((run / "metrics.csv").read_text().strip().splitlines()) == 1 + 1
     assert sorted(os.listdir(run / "checkpoints")) == ["1"]
