@@ -1,8 +1,16 @@
-"""symmrl.view: the recorded twin is the mirror image, the .rrd file is valid Rerun data."""
+"""symmrl.view: the recorded twin is the mirror image, the .rrd file is valid Rerun data.
+
+`view.record` jits a scan of the batched env (with auto-reset), a program of its own:
+~55 s to compile on 2 CPU cores, so its test is `slow`. The default tests draw and write
+a recording of the session's compiled pure env (tests/conftest.py) and its mirror twin,
+stepped with mirrored actions as `view.record` steps them.
+"""
 
 import subprocess
 import sys
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -14,8 +22,27 @@ def recorded():
     return view.record(view.ViewCLI(task="stand_turn", steps=6, actions="random", seed=3))
 
 
-def test_twin_is_the_mirror_image(recorded):
-    pure, rec = recorded
+@pytest.fixture(scope="module")
+def pure_recorded(pure, pure_reset, pure_step):
+    """``(pure env, Recording)``: 6 steps of 0.5·N(0, 1) actions from a reset, and the
+    mirror image of that reset stepped with the mirrored actions (the twin)."""
+    sym = pure.symmetry
+    s = pure_reset(jax.random.PRNGKey(3))
+    m = jax.jit(pure.mirror_state)(s)
+    qpos, reward, done, err = [], [], [], []
+    for a in 0.5 * jax.random.normal(jax.random.PRNGKey(4), (6, pure.action_size)):
+        s, m = pure_step(s, a), pure_step(m, sym.action(a))
+        qpos.append(np.stack([s.data.qpos, m.data.qpos]))
+        reward.append([float(s.reward), float(m.reward)])
+        done.append([float(jnp.maximum(s.terminated, s.truncated)),
+                     float(jnp.maximum(m.terminated, m.truncated))])
+        err.append(float(jnp.max(jnp.abs(m.obs - sym.obs(s.obs)))))
+    rec = view.Recording(np.asarray(qpos), np.asarray(reward), np.asarray(done),
+                         np.asarray(err), float(pure.dt))
+    return pure, rec
+
+
+def _check_twin_is_the_mirror_image(pure, rec):
     assert rec.qpos.shape == (6, 2, pure.mj_model.nq)
     n = rec.first_episode()
     assert n >= 2, "episode ended before the check could run"
@@ -31,8 +58,17 @@ def test_twin_is_the_mirror_image(recorded):
     assert moved > 1e-3, "the rollout did not move; the check would be vacuous"
 
 
-def test_rrd_file_is_valid(recorded, tmp_path):
-    pure, rec = recorded
+@pytest.mark.slow  # ~55 s on 2 cores; test_pure_twin_is_the_mirror_image checks the same
+def test_twin_is_the_mirror_image(recorded):  # geometry on the session's compiled env
+    _check_twin_is_the_mirror_image(*recorded)
+
+
+def test_pure_twin_is_the_mirror_image(pure_recorded):
+    _check_twin_is_the_mirror_image(*pure_recorded)
+
+
+def test_rrd_file_is_valid(pure_recorded, tmp_path):
+    pure, rec = pure_recorded
     path = tmp_path / "r.rrd"
     view.write_rrd(pure.mj_model, rec, str(path), progress=False)
     ok = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", str(path)],

@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from symmrl import _xla_flags
 
 
@@ -32,8 +34,12 @@ print("finite", bool(jnp.isfinite(s.reward).all()))
 """
 
 
+@pytest.mark.slow  # ~50 s on 2 cores (compiles a 128-env step in a fresh process)
 def test_stand_turn_step_at_128_envs_completes():
-    """Without the flag this step deadlocked on 2 CPU cores (3 of 3 tries)."""
+    """Without the flag this step deadlocked on 2 CPU cores (3 of 3 tries). The default
+    suite checks the flag itself: `test_importing_symmrl_sets_the_flag` (set in this
+    process before JAX's backends start, so every MJX test here runs with it) and
+    `test_flag_appended_once_and_user_value_kept`."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["JAX_PLATFORMS"] = "cpu"
     r = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
