@@ -11,6 +11,7 @@ cache key is the program, not the Python function). Subprocesses do not inherit 
 """
 
 import atexit
+import os
 import shutil
 import tempfile
 
@@ -20,10 +21,12 @@ import pytest
 from symmrl import compile_cache
 
 # Set before the first compile: JAX decides once per process whether the cache is used.
-_CACHE_DIR = tempfile.mkdtemp(prefix="symmrl-test-jax-cache-")
-atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
-jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+# SYMMRL_TEST_COMPILE_CACHE=0 leaves it off (to time the suite without it).
+if os.environ.get("SYMMRL_TEST_COMPILE_CACHE", "1") != "0":
+    _CACHE_DIR = tempfile.mkdtemp(prefix="symmrl-test-jax-cache-")
+    atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
+    jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 @pytest.fixture(autouse=True)
