@@ -258,6 +258,7 @@ def test_support_contacts_flag_what_the_solver_would(pure, pure_step, support):
     np.testing.assert_array_equal(flags[0], flags[1])
 
 
+@pytest.mark.slow  # opt-in mode; compiles its own step (~25-45 s on 2 cores)
 def test_support_contacts_same_physics_while_they_are_apart(pure_reset, pure_step, support):
     """While every geometric geom stays clear of the floor, 'support' and 'all' are the
     same physics: 30 steps from the sit start with the same random actions agree to
@@ -501,6 +502,7 @@ def test_default_solver_settles_at_rest(pure_reset, pure_step):
     assert _rest_joint_speed(pure_step, pure_reset(jax.random.PRNGKey(0))) < 0.2
 
 
+@pytest.mark.slow  # opt-in profile; compiles its own step (~25-45 s on 2 cores)
 def test_fast_physics_comes_to_rest():
     """physics="fast": one CG iteration with rotor inertia (armature 0.005 kg m²,
     Playground Go1's value) settles; without the armature one iteration chatters (CG:
