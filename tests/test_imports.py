@@ -18,13 +18,21 @@ def _module_name(path: pathlib.Path) -> str:
 
 
 def _graph() -> dict[str, set[str]]:
-    """module -> the symmrl modules it imports (anywhere in the file, lazily too)."""
+    """module -> the symmrl modules it imports (anywhere in the file, lazily too; not
+    those under ``if TYPE_CHECKING:``)."""
     files = {_module_name(p): p for p in SRC.rglob("*.py")}
     graph = {}
     for name, path in files.items():
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         deps = set()
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        # imports for type annotations only (``if TYPE_CHECKING:``) do not run
+        typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
+                       and "TYPE_CHECKING" in ast.unparse(block.test)
+                       for stmt in block.body for n in ast.walk(stmt)}
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
+                continue
             if isinstance(node, ast.Import):
                 deps.update(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom):

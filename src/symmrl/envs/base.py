@@ -30,9 +30,9 @@ class State:
       truncated: ``[]`` float 1.0 where the episode was cut by the time limit only.
       info: task state carried between steps (commands, clocks, action history, keys).
       metrics: ``[]``-shaped scalars logged each step (every reward term, counters).
-        Those named ``end/<name>`` (`EPISODE_END`) describe how an episode ended: PPO
-        logs their mean over the episodes that ended in the rollout, at the step they
-        ended, as ``episode/<name>`` (e.g. which cause or body terminated it).
+        Those named ``end/<name>`` (`symmrl.metrics.EPISODE_END`) describe how an
+        episode ended: PPO logs their mean over the episodes that ended in the rollout,
+        at the step they ended, as ``episode/<name>`` (e.g. which cause terminated it).
     """
 
     data: Any
@@ -43,10 +43,6 @@ class State:
     truncated: jax.Array
     info: dict[str, Any] = struct.field(default_factory=dict)
     metrics: dict[str, Any] = struct.field(default_factory=dict)
-
-
-EPISODE_END = "end/"
-"""Prefix of the `EnvState.metrics` that are read only at an episode's last step."""
 
 
 def with_params(model: Any, params: Mapping[str, Any]) -> Any:

@@ -21,7 +21,7 @@ import numpy as np
 from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
 from symmrl.envs import stand_turn_obs as sto
-from symmrl.envs.base import EPISODE_END, State
+from symmrl.envs.base import State
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols, UnitFlip
 from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.cyberdog2 import CYBERDOG2
@@ -34,6 +34,7 @@ from symmrl.envs.stand_turn_obs import (
     FRAME_SPEC,
     TERMINATE_BODIES,
 )
+from symmrl.metrics import EPISODE_END
 from symmrl.symmetry import MDPSymmetry, negated, polar_vector
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "TASK", "StandTurn", "StandTurnConfig",

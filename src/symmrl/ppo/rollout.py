@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from symmrl.envs.base import EPISODE_END
+from symmrl.metrics import EPISODE_END
 from symmrl.nets import distribution
 
 

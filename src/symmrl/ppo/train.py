@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from symmrl.envs.base import EPISODE_END
+from symmrl.metrics import EPISODE_END
 from symmrl.nets import make_actor_critic
 from symmrl.normalize import clip_fractions, init_stats, normalize, update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec, variant_spec
