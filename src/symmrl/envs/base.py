@@ -88,6 +88,12 @@ class Env(abc.ABC):
         """Steps after which an episode is truncated."""
         return 1000
 
+    @property
+    def action_limit(self) -> float | None:
+        """The env clips every action entry to ``[-action_limit, action_limit]``; None: it
+        does not clip (adapters report a bounded or an unbounded action space from this)."""
+        return None
+
     @abc.abstractmethod
     def reset(self, key: jax.Array) -> State: ...
 

@@ -79,6 +79,8 @@ class Probe(Env):
     critic_obs_size = property(lambda self: 8)
     action_size = property(lambda self: 2)
     episode_length = property(lambda self: self.config.episode_length)
+    action_limit = 1.0
+    """`step` clips the force command to [−1, 1]²."""
     history_length = property(lambda self: self.config.history_length)
 
     @property
@@ -113,7 +115,7 @@ class Probe(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         c, dr = self.config, state.info["dr"]
-        force = c.force_gain * jnp.clip(action, -1.0, 1.0)
+        force = c.force_gain * jnp.clip(action, -self.action_limit, self.action_limit)
         v = state.data["v"] + c.dt * (force / dr["mass"] - dr["damping"] * state.data["v"])
         p = state.data["p"] + c.dt * v
         data = {**state.data, "p": p, "v": v}

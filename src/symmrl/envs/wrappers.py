@@ -77,6 +77,7 @@ class _Forwarding:
     action_size = property(lambda self: self.env.action_size)
     symmetry = property(lambda self: self.env.symmetry)
     episode_length = property(lambda self: self.env.episode_length)
+    action_limit = property(lambda self: self.env.action_limit)
     obs_spec = property(lambda self: self.env.obs_spec)
     critic_extras_spec = property(lambda self: self.env.critic_extras_spec)
 

@@ -112,6 +112,8 @@ class LeggedEnv(Env):
 
     info_spec: InfoSpec
     """Every info entry of the task's reset dict, with its mirror (set by the task)."""
+    action_limit: float | None = ACTION_CLIP
+    """`simulate` clips actions to ±`ACTION_CLIP`."""
     flat_terrain: bool = True
     """The ground is the floor plane z = 0: `terrain_height` is 0 and the delay's swing
     test skips the query. A task on a terrain sets False and overrides `terrain_height`."""
