@@ -28,9 +28,10 @@ def check_task(task: str) -> None:
     """Raises ValueError naming the registered tasks if ``task`` is not one (a planned
     task not written yet says so)."""
     from symmrl.envs import names
+    from symmrl.envs.registry import is_task
 
     tasks = task_names()
-    if task in tasks:
+    if is_task(task):
         return
     if task in names(planned=True):
         raise ValueError(f"task {task!r} is not implemented yet; choose one of: "

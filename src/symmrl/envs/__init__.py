@@ -3,11 +3,13 @@
 Layers, ground up: `robots` (robots as values) → `legged` (`LeggedEnv`: physics, PD,
 DR, contacts, pushes, the mirror) → tasks (``stand_turn``, ``probe``) → `wrappers`.
 ``symmrl.envs.make(name, *, num_envs=None, randomize=True, **overrides)`` builds a task;
-tasks are imported lazily, on first use.
+tasks are imported lazily, on first use. ``from_playground(env, symmetry)`` turns a
+MuJoCo Playground env into a symmrl env (`symmrl.envs.playground`).
 """
 
 from symmrl.config import ConfigError, replace_checked
 from symmrl.envs.base import Env, State, with_params
+from symmrl.envs.playground import from_playground
 from symmrl.envs.registry import (
     make,
     make_config,
@@ -26,6 +28,7 @@ __all__ = [
     "VecEnv",
     "make",
     "make_config",
+    "from_playground",
     "names",
     "protocol",
     "register",

@@ -7,6 +7,11 @@ protocol)``: ``make_env(config, *, randomize) -> Env``, its config (a frozen dat
 defaults = reference values) and its `symmrl.envs.protocol.EvalProtocol` (None: the
 mean return). `register` adds tasks at run time; `temporary_registry` (a context
 manager) restores the registry afterwards, for tests.
+
+MuJoCo Playground envs with a declared symmetry are tasks too, named
+``playground:<Playground name>`` (e.g. ``playground:Go1JoystickFlatTerrain``); they
+are not listed by `names` (they need the ``playground`` extra and its assets) but
+`spec`, `make` and ``python -m symmrl.train --task`` accept them (`PLAYGROUND`).
 """
 
 from __future__ import annotations
@@ -21,8 +26,8 @@ from symmrl.config import replace_checked
 from symmrl.envs.base import Env
 from symmrl.envs.protocol import RETURNS, EvalProtocol
 
-__all__ = ["TaskSpec", "make", "make_config", "names", "protocol", "register", "spec",
-           "temporary_registry"]
+__all__ = ["PLAYGROUND", "PLAYGROUND_PREFIX", "TaskSpec", "is_task", "make", "make_config",
+           "names", "protocol", "register", "spec", "temporary_registry"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +55,28 @@ _BUILTIN: dict[str, str | None] = {
 """Built-in task → its module (defining ``TASK``); None: not implemented yet."""
 
 _REGISTRY: dict[str, TaskSpec | str | None] = dict(_BUILTIN)
+
+PLAYGROUND_PREFIX = "playground:"
+PLAYGROUND: dict[str, str] = {
+    "Go1JoystickFlatTerrain": "symmrl.envs.playground_go1",
+    "Go1JoystickRoughTerrain": "symmrl.envs.playground_go1",
+}
+"""Playground env → the module declaring its symmetry (``task_spec(name) -> TaskSpec``)."""
+
+
+def is_task(name: str) -> bool:
+    """``name`` is a registered task or a ``playground:`` task of `PLAYGROUND`."""
+    if name.startswith(PLAYGROUND_PREFIX):
+        return name.removeprefix(PLAYGROUND_PREFIX) in PLAYGROUND
+    return name in names()
+
+
+def _playground_spec(name: str) -> TaskSpec:
+    pg = name.removeprefix(PLAYGROUND_PREFIX)
+    if pg not in PLAYGROUND:
+        raise KeyError(f"no symmetry declared for Playground env {pg!r}; choose one of: "
+                       f"{', '.join(PLAYGROUND_PREFIX + k for k in sorted(PLAYGROUND))}")
+    return importlib.import_module(PLAYGROUND[pg]).task_spec(pg)
 
 
 def names(planned: bool = False) -> tuple[str, ...]:
@@ -80,6 +107,8 @@ def spec(name: str) -> TaskSpec:
       KeyError: unknown task (the message lists the registered ones).
       NotImplementedError: a listed task whose module is not written yet.
     """
+    if name.startswith(PLAYGROUND_PREFIX) and name not in _REGISTRY:
+        return _playground_spec(name)
     if name not in _REGISTRY:
         raise KeyError(f"unknown task {name!r}; choose one of: {', '.join(names())}")
     entry = _REGISTRY[name]
