@@ -24,9 +24,9 @@ from symmrl.envs.playground import StateMirror, menagerie_missing
 from symmrl.envs.registry import is_task
 
 try:
+    from ml_collections import config_dict
     from mujoco_playground import MjxEnv as _Base
     from mujoco_playground import State as PGState
-    from ml_collections import config_dict
 
     _config = lambda **kw: config_dict.create(**kw)
 except ImportError:  # the same interface, without the extra
