@@ -222,6 +222,7 @@ def test_go1_mirror_check(go1):
     assert not bodies, "\n".join(map(str, bodies))
 
 
+@pytest.mark.slow  # ~110 s on 2 CPU cores (the Go1 MJX compile)
 @needs_menagerie
 def test_go1_mirrored_rollout(go1):
     _, env = go1  # symmetrized, no noise, nominal model

@@ -10,7 +10,8 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-PACKAGES = {"rerun": "rerun-sdk", "matplotlib": "matplotlib", "gymnasium": "gymnasium"}
+PACKAGES = {"rerun": "rerun-sdk", "matplotlib": "matplotlib", "gymnasium": "gymnasium",
+            "mujoco_playground": "playground"}
 """Module -> the distribution that provides it (for the message)."""
 
 

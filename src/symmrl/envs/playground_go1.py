@@ -21,16 +21,20 @@ Playground Go1 joystick env and wraps it (`symmrl.envs.playground.from_playgroun
 with Playground's own Go1 domain randomiser when ``randomize``.
 
 The model is not exactly mirror symmetric (the mirror check, tests/test_playground.py):
-the trunk's COM is at y = +2 mm, and the IMU site (where the gyro, accelerometer and
-velocimeter sit) at y = −66.6 mm, so the local linear velocity and the accelerometer of
-a mirrored state differ from the mirrored readings by the ω × r terms of that offset;
-`symmetrize(env)` moves both onto the plane (as symmrl's own Go1 MJCF does).
+the trunk's COM is at y = +2 mm and its inertia has asymmetric products, the calves'
+COMs are not mirrored (y = +1 mm on both sides), and the IMU site (where the gyro,
+accelerometer and velocimeter sit) is at y = −66.6 mm, so the local linear velocity and
+the accelerometer of a mirrored state differ from the mirrored readings by the ω × r
+terms of that offset. `symmetrize(env)` (``--env symmetric=true``) removes all of
+these, as symmrl's own Go1 MJCF does (docs/deviations.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from typing import Any
+
+import numpy as np
 
 from symmrl.envs.info_spec import InfoSpec, InfoTerm
 from symmrl.envs.playground import PlaygroundEnv, StateMirror, from_playground, load
@@ -113,14 +117,39 @@ GO1_JOYSTICK_MIRROR = StateMirror(
 
 
 def symmetrize(env: Any) -> Any:
-    """Moves the trunk's COM and the IMU site onto the sagittal plane (y = 0), in place,
-    and rebuilds the env's MJX model; returns ``env``."""
+    """Makes the Go1 model mirror symmetric, in place, and rebuilds the env's MJX model.
+
+    The IMU site and the trunk's COM move onto the sagittal plane (y = 0), the trunk's
+    inertia becomes its mirror average ``(I + M I M) / 2``, and each right body's COM and
+    inertia become the mirror image of its left partner's (the pairing of
+    `symmrl.envs.mirror_check.check_mirror`). Returns ``env``.
+    """
+    import mujoco
     from mujoco import mjx
 
+    from symmrl.envs.mirror_check import M, check_mirror
+
     m = env.mj_model
-    trunk, imu = m.body("trunk").id, m.site("imu").id
-    m.body_ipos[trunk, 1] = 0.0
-    m.site_pos[imu, 1] = 0.0
+    m.site_pos[m.site("imu").id, 1] = 0.0
+    pairs = check_mirror(m).body_pairs
+    for name, partner in pairs.items():
+        a, b = m.body(name).id, m.body(partner).id
+        if a != b and m.body_ipos[a, 1] < m.body_ipos[b, 1]:
+            continue  # set each pair once, from its left (y > 0) body
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.body_iquat[a])
+        rot = rot.reshape(3, 3)
+        tensor = M @ rot @ np.diag(m.body_inertia[a]) @ rot.T @ M
+        if a == b:
+            tensor = 0.5 * (tensor + rot @ np.diag(m.body_inertia[a]) @ rot.T)
+        values, vectors = np.linalg.eigh(tensor)
+        if np.linalg.det(vectors) < 0:
+            vectors[:, 0] *= -1
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, vectors.ravel())
+        m.body_ipos[b] = M @ m.body_ipos[a] if a != b else 0.5 * (
+            m.body_ipos[a] + M @ m.body_ipos[a])
+        m.body_iquat[b], m.body_inertia[b] = quat, values
     env._mjx_model = mjx.put_model(m, impl=env.mjx_model.impl.value)
     return env
 
