@@ -163,9 +163,9 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)
-    # resuming with a changed hyperparameter is refused
-    assert train.main(["--resume", str(run), "--learning-rate", "0.5"]) == 2
-    assert "cannot change ppo" in _flat(capsys.readouterr().err)
+    # resuming with a changed hyperparameter is refused (--learning-rate is an override)
+    assert train.main(["--resume", str(run), "--gamma", "0.5"]) == 2
+    assert "cannot change ppo.gamma" in _flat(capsys.readouterr().err)
 
 
 @pytest.mark.slow

@@ -9,13 +9,17 @@ another.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import yaml
 
-__all__ = ["call", "check_task", "parse_overrides", "task_help", "task_names"]
+__all__ = ["box_message", "call", "check_task", "parse_overrides", "task_help", "task_names",
+           "tyro_cli"]
 
 
 def task_names() -> tuple[str, ...]:
@@ -85,3 +89,55 @@ def call(fn: Callable[..., Any], *args: Any) -> tuple[Any, int | None]:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {msg}", file=sys.stderr)
         return None, 2
+
+
+def tyro_cli(*args: Any, **kwargs: Any) -> Any:
+    """``tyro.cli(*args, **kwargs)``, with a parse or validation error printed as one line
+    ``error: ...`` on stderr (tyro draws a box of several lines) before its
+    ``SystemExit(2)``; ``--help`` and other output pass through unchanged."""
+    import tyro
+
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(buf):
+            return tyro.cli(*args, **kwargs)
+    except SystemExit as e:
+        text, buf = buf.getvalue(), io.StringIO()
+        if e.code not in (0, None) and "╭" in text:
+            print(f"error: {box_message(text)}", file=sys.stderr, flush=True)
+        else:
+            sys.stderr.write(text)
+        raise
+    finally:
+        sys.stderr.write(buf.getvalue())
+
+
+_RULE = re.compile(r"^[\s│]*─{3,}[\s│]*$")
+
+
+def box_message(text: str) -> str:
+    """The message of one of tyro's error boxes as one line: its first section (the
+    error), plus the flags of a "Perhaps you meant" section."""
+    sections: list[list[str]] = [[]]
+    for line in text.splitlines():
+        if line.lstrip().startswith(("╭", "╰")):
+            continue
+        if _RULE.match(line):
+            sections.append([])
+            continue
+        sections[-1].append(line.replace("│", " ").strip())
+    first = " ".join(" ".join(sections[0]).split())
+    m = re.match(r"^Error parsing ([^:]*): ", first)
+    if m:  # "--num-envs: ..." (with the type below); a dataclass's own check: its message
+        first = first[m.end():]
+        if m.group(1).startswith("-"):
+            first = f"{m.group(1)}: {first}"
+    for section in sections[1:]:
+        if section and section[0].startswith("Argument helptext") and len(section) > 1:
+            usage = section[1]  # e.g. "--num-envs INT"
+            first = re.sub(r"^\S+: ", f"{usage}: ", first, count=1)
+        if section and section[0].startswith("Perhaps you meant"):
+            flags = [ln.split()[0] for ln in section[1:] if ln.startswith("-")]
+            if flags:
+                first += f"; perhaps you meant {' or '.join(flags)}"
+    return f"{first} (--help lists the options)"

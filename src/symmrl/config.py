@@ -8,7 +8,10 @@ line's ``--env KEY=VALUE``:
 
 * `replace_checked` refuses unknown keys and values of the wrong type, naming the bad
   key and the allowed ones. Nested dataclass fields take a dict of overrides; YAML lists
-  are accepted for tuple fields; ints for float fields.
+  are accepted for tuple fields; ints for float fields, and so are strings written as
+  numbers (PyYAML, a YAML 1.1 reader, reads ``1e-4`` as the string ``'1e-4'``).
+* `check_fields` runs the same type checks on a dataclass instance built directly (its
+  ``__post_init__`` calls it), so ``PPOConfig(num_envs=True)`` is refused too.
 * `merge_overrides` merges nested override dicts (a later ``reward_scales.upright``
   keeps the earlier ``reward_scales.collision``).
 * `field_docs` reads the attribute docstrings (tyro shows the same strings in
@@ -21,13 +24,15 @@ import ast
 import dataclasses
 import functools
 import inspect
+import re
 import textwrap
 import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "describe", "field_docs", "merge_overrides", "replace_checked"]
+__all__ = ["ConfigError", "check_fields", "describe", "field_docs", "merge_overrides",
+           "replace_checked"]
 
 C = TypeVar("C")
 
@@ -73,6 +78,30 @@ def replace_checked(cfg: C, overrides: Mapping[str, Any] | None = None, *, where
         else:
             changes[key] = _coerce(value, tp, f"{prefix}{type(cfg).__name__}.{key}")
     return dataclasses.replace(cfg, **changes)
+
+
+def check_fields(cfg: Any, skip: tuple[str, ...] = ()) -> None:
+    """Checks every field of the dataclass instance ``cfg`` (but ``skip``) against its
+    annotation as `replace_checked` does, and stores the lightly converted value (an int
+    for a float field becomes a float, a list for a tuple field a tuple); for a frozen
+    dataclass's ``__post_init__``.
+
+    Raises:
+      ConfigError: naming the field, the allowed type and the value.
+    """
+    hints = _hints(type(cfg))
+    for f in dataclasses.fields(cfg):
+        if f.name in skip:
+            continue
+        value = getattr(cfg, f.name)
+        new = _coerce(value, hints.get(f.name, Any), f"{type(cfg).__name__}.{f.name}")
+        if new is not value:
+            object.__setattr__(cfg, f.name, new)
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
 def merge_overrides(*layers: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -174,6 +203,8 @@ def _coerce(value: Any, tp: Any, name: str) -> Any:
     elif tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str) and _NUMBER.fullmatch(value.strip()):
+            return float(value.strip().replace("_", ""))
     elif tp is int:
         if isinstance(value, int) and not isinstance(value, bool):
             return value
@@ -183,6 +214,11 @@ def _coerce(value: Any, tp: Any, name: str) -> Any:
     else:  # an annotation we do not check (e.g. a Callable)
         return value
     raise ConfigError(f"{name} must be {_fmt(tp)}; got {value!r} ({type(value).__name__})")
+
+
+_NUMBER = re.compile(r"[-+]?(\d[\d_]*\.?[\d_]*|\.\d[\d_]*)([eE][-+]?\d+)?")
+"""A decimal number as YAML 1.2 writes it (``1e-4``, ``2.5E3``, ``-.5``): PyYAML follows
+YAML 1.1, which reads a float without a dot in the mantissa as a string."""
 
 
 def _fmt(tp: Any) -> str:

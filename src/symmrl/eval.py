@@ -62,17 +62,44 @@ class EvalCLI:
     seed: int = 0
     """Evaluation seed."""
     out: str = "eval.json"
-    """File name in the run directory."""
+    """Results file: a relative path is inside the run directory (it may not leave it
+    with '..'); an absolute path is written where it says."""
     compile_cache: str = compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off)."""
 
     def __post_init__(self):
+        if not os.path.isdir(self.run):
+            raise ValueError(f"--run {self.run}: no such run directory")
         for name in ("num_envs", "episodes"):
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"{name} must be >= 1, got {v}")
         if self.discard is not None and self.discard < 0:
             raise ValueError(f"discard must be >= 0, got {self.discard}")
+        out_path(self)  # a bad --out fails now, not after the evaluation
+
+
+def out_path(args: EvalCLI) -> str:
+    """Where the results go (`EvalCLI.out`).
+
+    Raises:
+      ValueError: for a relative path that leaves the run directory, or a directory
+        that does not exist.
+    """
+    if os.path.isabs(args.out):
+        path = os.path.normpath(args.out)
+    else:
+        run = os.path.abspath(args.run)
+        path = os.path.normpath(os.path.join(run, args.out))
+        if os.path.commonpath([run, path]) != run or path == run:
+            raise ValueError(f"--out {args.out!r} leaves the run directory {args.run}; give "
+                             "a file name inside it, or an absolute path to write elsewhere")
+    parent = os.path.dirname(path)
+    if os.path.isdir(path) or not os.path.isdir(parent):
+        raise ValueError(f"--out {args.out!r}: cannot write {path} ("
+                         + ("it is a directory" if os.path.isdir(path) else
+                            f"no directory {parent}") + ")")
+    return path
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[EvalCLI, Any]:
@@ -94,7 +121,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[EvalCLI, Any]:
          dataclasses.field(default_factory=settings)),
     ], frozen=True)
     note = "" if meta else "\n\nWith --run, --help also lists the task's evaluation settings."
-    args = tyro.cli(args_cls, args=argv, description=f"{EvalCLI.__doc__}{note}")
+    args = cli.tyro_cli(args_cls, args=argv, description=f"{EvalCLI.__doc__}{note}")
     return args.common, args.protocol
 
 
@@ -127,6 +154,7 @@ def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
     size, note = protocol_size(args)
     if note:
         log(note)
+    log(f"results go to {out_path(args)}")
     make_env = lambda cond: make(task, num_envs=size["num_envs"],
                                  **merge_overrides(overrides, cond))
     conditions = proto.conditions(settings, overrides)
@@ -191,9 +219,13 @@ def main(argv: list[str] | None = None) -> int:
         return code
     args, results = out
     print(format_table(results))
-    path = os.path.join(args.run, args.out)
-    with open(path, "w") as f:
-        json.dump(to_json(results), f, indent=2, allow_nan=False)
+    path = out_path(args)
+    try:
+        with open(path, "w") as f:
+            json.dump(to_json(results), f, indent=2, allow_nan=False)
+    except OSError as e:
+        print(f"error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
+        return 2
     print(f"saved {path}")
     return 0
 

@@ -32,6 +32,7 @@ import argparse
 import dataclasses
 import datetime
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -71,6 +72,32 @@ COMPILE_SECONDS = {("cpu", "stand_turn"): 45, ("gpu", "stand_turn"): 60, ("cpu",
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
              "updates_per_call", "out", "name", "devices", "distributed", "time_limit",
              "compile_cache")
+OVERRIDABLE = ("ppo.learning_rate",)
+"""Settings a resume may change as a logged override of the checkpoint's state (the
+step size lives in `TrainState.learning_rate`): the way out of a divergence."""
+LOCK = ".lock"
+"""The run directory's lock file (`RunLock`)."""
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be used as asked (in use, holds a run, unreadable)."""
+
+
+def resume_changes(before: TrainConfig, after: TrainConfig,
+                   allowed: Sequence[str] = RESUMABLE + OVERRIDABLE) -> list[str]:
+    """The settings (``ppo.gamma``, ``env``, ...) that differ between two configs of a
+    run, but those in ``allowed``."""
+    a, b = to_dict(before), to_dict(after)
+    out = []
+    for key in a:
+        if key in allowed:
+            continue
+        if isinstance(a[key], dict) and key != "env":
+            out += [f"{key}.{k}" for k in a[key] if f"{key}.{k}" not in allowed
+                    and a[key][k] != b[key].get(k)]
+        elif a[key] != b[key]:
+            out.append(key)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,8 +136,13 @@ check_task = cli.check_task
 
 def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
     """A `TrainConfig` from a YAML preset on top of ``base`` (unknown keys are errors)."""
-    with open(path) as f:
-        data = yaml.safe_load(f) or {}
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path} is not valid YAML: {' '.join(str(e).split())}") from e
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror or e}") from e
     return from_dict(TrainConfig, data, base, where=os.path.basename(path))
 
 
@@ -138,10 +170,17 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
     known, _ = pre.parse_known_args(argv)
     base, note = TrainConfig(), None
     if known.resume:
+        if known.config:
+            raise ValueError(
+                f"--config cannot be combined with --resume: a resumed run keeps its own "
+                f"settings ({os.path.join(known.resume, 'config.yaml')}); for other settings "
+                "start a new run (--config, --name)")
         path = os.path.join(known.resume, "config.yaml")
         if not os.path.exists(path):
             raise ValueError(f"--resume {known.resume}: no config.yaml there (not a run dir?)")
-        base = load_yaml_config(path)
+        # the compile cache holds native code: never take its directory from the run dir
+        base = dataclasses.replace(load_yaml_config(path),
+                                   compile_cache=compile_cache.DEFAULT)
     elif known.config:
         base = load_yaml_config(assets.preset(known.config, listed=_presets()))
     else:
@@ -164,7 +203,7 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
         "stand_turn_reference the reference's 5.9e9 steps.\n\n" + EXIT_CODES + ".\n\n"
         + cli.task_help(known.task or base.task)
     )
-    args = tyro.cli(TrainCLI, args=argv, description=description,
+    args = cli.tyro_cli(TrainCLI, args=argv, description=description,
                     default=TrainCLI(train=base, config=known.config, resume=known.resume))
     cfg = args.train
     check_task(cfg.task)
@@ -174,11 +213,11 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
         cfg = dataclasses.replace(cfg, env=merge_overrides(cfg.env_overrides,
                                                            cli.parse_overrides(args.env)))
     if args.resume:
-        changed = [f.name for f in dataclasses.fields(TrainConfig)
-                   if f.name not in RESUMABLE and getattr(cfg, f.name) != getattr(base, f.name)]
+        changed = resume_changes(base, cfg)
         if changed:
             raise ValueError(f"cannot change {', '.join(changed)} when resuming; only "
-                             f"{', '.join(RESUMABLE)} may differ")
+                             f"{', '.join(RESUMABLE)} and ppo.learning_rate (a logged "
+                             "override) may differ")
     return cfg, args.resume, note
 
 
@@ -225,13 +264,122 @@ def cpu_first_run(base: TrainConfig, flags: argparse.Namespace) -> tuple[TrainCo
 
 
 def _new_run_dir(cfg: TrainConfig) -> str:
+    """The directory of a new run, created (``--out`` / ``--name``)."""
     name = cfg.name or (f"{cfg.task}-{cfg.variant}-s{cfg.seed}-"
                         f"{datetime.datetime.now().strftime('%Y%m%d-%H%M%S-%f')}")
     run_dir = os.path.join(cfg.out, name)
-    if os.path.exists(os.path.join(run_dir, "config.yaml")):
-        raise ValueError(f"run directory {run_dir} already holds a run; use --resume {run_dir}")
-    os.makedirs(run_dir, exist_ok=True)
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+    except OSError as e:
+        raise RunDirError(f"cannot create the run directory {run_dir} (--out {cfg.out!r}, "
+                          f"--name {name!r}): {e.strerror or e}") from e
     return run_dir
+
+
+class RunLock:
+    """An exclusive lock on a run directory (``fcntl.flock`` on its `LOCK` file), held
+    while a process trains into it; the kernel releases it when the process ends, even
+    by SIGKILL, so it never goes stale. With several JAX processes (``--distributed``)
+    each locks its own file (``.lock.<process index>``).
+
+    Raises:
+      RunDirError: when another process holds it (the message names its pid).
+    """
+
+    def __init__(self, run_dir: str):
+        self.fd = None
+        try:
+            import fcntl
+        except ImportError:  # not a POSIX system: no lock
+            return
+        import jax
+
+        name = LOCK if jax.process_count() == 1 else f"{LOCK}.{jax.process_index()}"
+        path = os.path.join(run_dir, name)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise RunDirError(f"cannot write to the run directory {run_dir}: "
+                              f"{e.strerror or e}") from e
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            other = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise RunDirError(
+                f"run directory {run_dir} is in use by another training process (pid "
+                f"{other}); wait for it to end, or pick another --name") from e
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self.fd, self._fcntl = fd, fcntl
+
+    def release(self) -> None:
+        if self.fd is not None:
+            self._fcntl.flock(self.fd, self._fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+
+_RUN_FILES = ("config.yaml", "metrics.csv", "tb", "checkpoints", "overrides.yaml")
+"""What a run writes before its first checkpoint (cleared when it starts over)."""
+
+
+def _checkpoint_steps(run_dir: str) -> list[int]:
+    """The finished checkpoints of a run directory (orbax's step directories), sorted."""
+    d = os.path.join(run_dir, "checkpoints")
+    return sorted(int(n) for n in (os.listdir(d) if os.path.isdir(d) else ()) if n.isdigit())
+
+
+def _start_over(run_dir: str, why: str) -> None:
+    """Clears what a run left before its first checkpoint, saying so."""
+    print(f"{run_dir}: {why}", flush=True)
+    for name in _RUN_FILES:
+        path = os.path.join(run_dir, name)
+        if os.path.isdir(path):
+            shutil.rmtree(path)
+        elif os.path.exists(path):
+            os.remove(path)
+
+
+def claim_run_dir(run_dir: str, resume: bool) -> tuple[RunLock, bool]:
+    """Locks ``run_dir`` and checks it fits the command: ``(lock, restore)``, where
+    ``restore`` says a checkpoint is there to continue from.
+
+    A new run refuses a directory that holds a run (a checkpoint or a policy). A
+    directory whose run ended before its first checkpoint (only config.yaml, metrics,
+    TensorBoard events) is a dead end no longer: a new run under the same name, or
+    ``--resume``, starts it afresh there, with a message.
+
+    Raises:
+      RunDirError: in use by another process, holds a run (new), or holds a policy but
+        no checkpoint (resume).
+    """
+    lock = RunLock(run_dir)
+    try:
+        steps = _checkpoint_steps(run_dir)
+        has_policy = os.path.exists(os.path.join(run_dir, "policy"))
+        if not resume:
+            if steps or has_policy:
+                what = (f"checkpoints up to update {steps[-1]}" if steps else "a policy")
+                raise RunDirError(f"run directory {run_dir} already holds a run ({what}); "
+                                  f"--resume {run_dir} continues it, another --name starts "
+                                  "a new one")
+            if any(os.path.exists(os.path.join(run_dir, n)) for n in _RUN_FILES):
+                _start_over(run_dir, "holds a run that ended before its first checkpoint; "
+                            "starting the new run afresh in it")
+            return lock, False
+        if steps:
+            return lock, True
+        if has_policy:
+            raise RunDirError(f"--resume {run_dir}: it holds a policy but no checkpoint to "
+                              "continue from (checkpoints/ is empty); start a new run with "
+                              "another --name")
+        _start_over(run_dir, "no checkpoint yet (the run ended before its first one): "
+                    "starting it again from update 0 with its config.yaml")
+        return lock, False
+    except BaseException:
+        lock.release()
+        raise
 
 
 class _StopFlag:
@@ -396,19 +544,24 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
     run_dir = resume or _new_run_dir(cfg)
     mesh = parallel.make_mesh(cfg.devices or None)
     parallel.check_divisible(cfg.ppo.num_envs, mesh)
+    lock, restore = claim_run_dir(run_dir, resume=bool(resume))
     stop = _StopFlag(cfg.time_limit, run_dir)
     log = ckpt = None
     try:
         state = trainer.init_seeds(cfg.seed, cfg.seeds)
         ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
-        start = 0
-        if resume:
-            state = ckpt.restore(state)
+        start, overrides = 0, []
+        if restore:
+            state, saved = _restore(ckpt, state, run_dir)
             start = int(np.max(np.asarray(state.update)))
-            stop.saved = ckpt.latest_step()
+            if start != saved:
+                raise RunDirError(f"checkpoint {saved} in {ckpt.directory} holds update "
+                                  f"{start}: not a checkpoint of this run")
+            stop.saved = saved
+            state, overrides = _resume_overrides(cfg, state, ckpt.config(saved), run_dir, saved)
         state = parallel.shard_state(state, mesh, cfg.seeds)
-        with open(os.path.join(run_dir, "config.yaml"), "w") as f:
-            yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+        _write_atomic(os.path.join(run_dir, "config.yaml"),
+                      yaml.safe_dump(to_dict(cfg), sort_keys=False))
         total = cfg.num_updates
         evaluator = train_evaluator(cfg, trainer)
         log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress,
@@ -416,6 +569,8 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
         platform = mesh.devices.flat[0].platform
         log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
                   f"updates {start}->{total}, {mesh.devices.size} {platform} device(s)")
+        for line in overrides:
+            log.write(line)
         u = start
         if u < total:
             loop = parallel.sharded_loop(trainer, cfg.updates_per_call, mesh, state, cfg.seeds)
@@ -452,7 +607,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 raise TrainingDiverged(msg)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
-                ckpt.save(u, state)
+                ckpt.save(u, state, to_dict(cfg))
                 stop.saved = u
             if stop.reason():
                 break
@@ -461,7 +616,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             log.write(f"stopped early ({why}) at update {u}/{total}; continue with "
                       f"--resume {run_dir} (exit code {EXIT_STOPPED})")
         if ckpt.latest_step() != u:
-            ckpt.save(u, state)
+            ckpt.save(u, state, to_dict(cfg))
         policy_io.save(os.path.join(run_dir, "policy"), trainer, state,
                        policy_io.policy_meta(cfg, trainer))
     finally:
@@ -470,8 +625,80 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             log.close()
         if ckpt is not None:
             ckpt.close()
+        lock.release()
     print(f"done: {run_dir}" if why is None else f"saved: {run_dir}", flush=True)
     return run_dir, why
+
+
+def _write_atomic(path: str, text: str) -> None:
+    """Writes ``path`` through a temporary file and a rename (never half-written)."""
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _restore(ckpt: Any, target: Any, run_dir: str) -> tuple[Any, int]:
+    """The newest readable checkpoint (`Checkpointer.restore_latest`) and its step."""
+    from symmrl.ppo.checkpoint import CheckpointMismatch, CheckpointUnreadable
+
+    try:
+        return ckpt.restore_latest(target, log=lambda line: print(line, flush=True))
+    except CheckpointMismatch as e:
+        raise RunDirError(f"{e}; --resume needs the code and settings that wrote it") from e
+    except CheckpointUnreadable as e:
+        raise RunDirError(f"--resume {run_dir}: {e}") from e
+
+
+def _resume_overrides(cfg: TrainConfig, state: Any, saved: dict | None, run_dir: str,
+                      step: int) -> tuple[Any, list[str]]:
+    """Checks a resumed run's settings against those checkpoint ``step`` was trained
+    with (``saved``; None for a checkpoint that stored none) and applies the
+    `OVERRIDABLE` ones: ``(state, log lines)``. The overrides are also appended to
+    ``RUN_DIR/overrides.yaml``.
+
+    Raises:
+      RunDirError: when another setting differs (config.yaml edited since).
+    """
+    import jax.numpy as jnp
+
+    try:
+        before = from_dict(TrainConfig, saved, where="the checkpoint's config") if saved else None
+    except ValueError:  # written by other code: nothing to compare with
+        before = None
+    if before is None:  # an earlier checkpoint format: compare with config.yaml
+        path = os.path.join(run_dir, "config.yaml")
+        before = load_yaml_config(path) if os.path.exists(path) else cfg
+    changed = resume_changes(before, cfg)
+    if changed:
+        diff = "; ".join(f"{k}: {_get(before, k)!r} there, {_get(cfg, k)!r} now"
+                         for k in changed)
+        raise RunDirError(
+            f"{os.path.join(run_dir, 'config.yaml')} differs from the settings checkpoint "
+            f"{step} was trained with ({diff}); a resumed run keeps its settings: undo the "
+            f"edit, or start a new run (--config, another --name). On --resume only "
+            f"{', '.join(RESUMABLE)} and --learning-rate may change")
+    lines, update = [], int(np.max(np.asarray(state.update)))
+    old, new = before.ppo.learning_rate, cfg.ppo.learning_rate
+    if old != new:
+        now = float(np.mean(np.asarray(state.learning_rate)))
+        state = state.replace(learning_rate=jnp.full_like(state.learning_rate, new))
+        lines.append(f"override: learning rate {old:g} -> {new:g} from update {update} "
+                     f"(the step size was {now:g} there; the Adam moments carry over); "
+                     f"recorded in {os.path.join(run_dir, 'overrides.yaml')}")
+        with open(os.path.join(run_dir, "overrides.yaml"), "a") as f:
+            yaml.safe_dump([{"update": update, "ppo.learning_rate": [old, new]}], f,
+                           sort_keys=False)
+    return state, lines
+
+
+def _get(cfg: TrainConfig, key: str) -> Any:
+    d = to_dict(cfg)
+    for part in key.split("."):
+        d = d[part]
+    return d
 
 
 def jax_ready(tree: Any) -> Any:
@@ -510,21 +737,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TrainingDiverged as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
+    except RunDirError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_USAGE
     return EXIT_STOPPED if why else EXIT_DONE
 
 
 __all__ = [
     "PPOConfig",
+    "RunDirError",
+    "RunLock",
     "TrainCLI",
     "TrainConfig",
     "TrainingDiverged",
     "build",
     "check_task",
+    "claim_run_dir",
     "cpu_first_run",
     "finite_seeds",
     "load_yaml_config",
     "main",
     "parse_args",
+    "resume_changes",
     "run",
     "run_status",
     "updates_this_call",

@@ -54,6 +54,11 @@ class ProbeConfig:
     history_length: int = 1
     """stacked obs frames"""
 
+    def __post_init__(self):
+        if not self.history_length >= 1:
+            raise ValueError(f"history_length must be >= 1 frames (1: the current one "
+                             f"only), got {self.history_length!r}")
+
 
 INFO = InfoSpec((InfoTerm("dr", None, "mass, damping: drawn at creation, kept across resets"),))
 

@@ -2,20 +2,46 @@
 
 `Checkpointer` wraps an orbax ``CheckpointManager``: each save is written to a temporary
 directory and renamed into place when complete (orbax's atomic finalize), so a crash
-never leaves a checkpoint that restores wrongly; only the last ``keep`` are kept.
-Restoring needs a target of the same structure (e.g. a fresh init), which also gives
-dtypes, the leading seed / env axes and the (unsaved) zero-size leaves of ``mjx.Data``;
-the state is stored as a flat dict of its non-empty leaves.
+never leaves a half-written checkpoint in place; only the last ``keep`` are kept.
+
+The state is stored as a flat dict keyed by each leaf's tree path
+(``jax.tree_util.keystr``, e.g. ``.params['actor']['params']['layer_0']['kernel']``),
+without the zero-size leaves of ``mjx.Data`` (orbax refuses them). Restoring needs a
+target of the same structure (e.g. a fresh init), which also gives dtypes, the leading
+seed / env axes, the shardings and those zero-size leaves. A checkpoint whose paths or
+shapes differ from the target's is refused with `CheckpointMismatch`, naming the first
+difference, so a reordered or resized `TrainState` can never restore values into the
+wrong fields. Checkpoints of the earlier format (keys ``00000``, ``00001``, ... by leaf
+index) still restore, by position, after the same shape check.
+
+Each step also stores the run's resolved config (``custom_metadata``), which
+``symmrl.train`` compares with the run's ``config.yaml`` on ``--resume``.
+`Checkpointer.restore_latest` skips a newest checkpoint that cannot be read (a data
+file deleted or truncated): it is moved to ``<directory>-unreadable/`` and the previous
+kept one is restored, with a message.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+from collections.abc import Callable
 from typing import Any
 
 import jax
 import numpy as np
 import orbax.checkpoint as ocp
+
+FORMAT = "tree-path/1"
+"""``custom_metadata["format"]`` of checkpoints keyed by tree path (absent: leaf index)."""
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint's tree paths or shapes differ from the train state it is restored into."""
+
+
+class CheckpointUnreadable(RuntimeError):
+    """No checkpoint in the directory could be read."""
 
 
 class Checkpointer:
@@ -29,9 +55,12 @@ class Checkpointer:
                                                  enable_async_checkpointing=False),
         )
 
-    def save(self, step: int, state: Any) -> None:
-        """Writes ``state`` as checkpoint ``step`` (blocking; atomic rename at the end)."""
-        self.manager.save(int(step), args=ocp.args.StandardSave(_pack(state)), force=True)
+    def save(self, step: int, state: Any, config: dict[str, Any] | None = None) -> None:
+        """Writes ``state`` as checkpoint ``step`` (blocking; atomic rename at the end),
+        with ``config`` (plain types, e.g. the resolved `TrainConfig` as a dict) stored
+        beside it."""
+        self.manager.save(int(step), args=ocp.args.StandardSave(_pack(state)), force=True,
+                          custom_metadata={"format": FORMAT, "config": config})
         self.manager.wait_until_finished()
 
     def latest_step(self) -> int | None:
@@ -40,31 +69,147 @@ class Checkpointer:
     def all_steps(self) -> list[int]:
         return sorted(self.manager.all_steps())
 
+    def config(self, step: int) -> dict[str, Any] | None:
+        """The config stored with checkpoint ``step`` (None: none stored, or unreadable)."""
+        try:
+            meta = self.manager.metadata(int(step)).custom_metadata or {}
+        except Exception:  # noqa: BLE001 - a broken metadata file: no config to compare
+            return None
+        return meta.get("config")
+
     def restore(self, target: Any, step: int | None = None) -> Any:
         """Restores checkpoint ``step`` (default latest) into the structure of ``target``.
 
         Raises:
           FileNotFoundError: if there is no checkpoint.
+          CheckpointMismatch: if its tree paths or shapes differ from ``target``'s (the
+            message names the first difference).
+          Exception: orbax's or tensorstore's error when its files cannot be read.
         """
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")
-        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _pack(target))
+        saved = self._saved_shapes(int(step))
+        legacy = bool(saved) and all(k.isdigit() for k in saved)
+        packed_target = _pack_legacy(target) if legacy else _pack(target)
+        _check_same(saved, packed_target, f"checkpoint {step} in {self.directory}",
+                    _legacy_names(target) if legacy else None)
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, packed_target)
         packed = self.manager.restore(int(step), args=ocp.args.StandardRestore(abstract))
-        return _unpack(packed, target)
+        return _unpack_legacy(packed, target) if legacy else _unpack(packed, target)
+
+    def restore_latest(self, target: Any, log: Callable[[str], None] = print
+                       ) -> tuple[Any, int]:
+        """``(state, step)`` of the newest checkpoint that can be read. One that cannot
+        (a file missing, truncated or garbled) is moved to ``<directory>-unreadable/``
+        with a message through ``log``, and the previous one is tried.
+
+        Raises:
+          FileNotFoundError: if there is no checkpoint.
+          CheckpointMismatch: if the newest readable one does not fit ``target`` (not
+            skipped: it would fit no better than its predecessors).
+          CheckpointUnreadable: if none can be read.
+        """
+        steps = self.all_steps()
+        if not steps:
+            raise FileNotFoundError(f"no checkpoint in {self.directory}")
+        errors = []
+        for step in reversed(steps):
+            try:
+                return self.restore(target, step), step
+            except CheckpointMismatch:
+                raise
+            except Exception as e:  # noqa: BLE001 - orbax / tensorstore / JSON read errors
+                why = " ".join(str(e).split())[:300] or type(e).__name__
+                errors.append(f"{step}: {why}")
+                moved = self._set_aside(step)
+                older = [s for s in steps if s < step]
+                log(f"warning: checkpoint {step} in {self.directory} cannot be read "
+                    f"({type(e).__name__}: {why}); moved it to {moved}"
+                    + (f"; falling back to checkpoint {older[-1]}" if older else ""))
+        raise CheckpointUnreadable(
+            f"no checkpoint in {self.directory} can be read (moved to "
+            f"{self.directory}-unreadable/): " + "; ".join(errors))
 
     def close(self) -> None:
         self.manager.close()
 
+    def _saved_shapes(self, step: int) -> dict[str, tuple[int, ...]]:
+        meta = ocp.StandardCheckpointer().metadata(os.path.join(self.directory, str(step),
+                                                                "default"))
+        meta = getattr(meta, "item_metadata", meta)
+        tree = getattr(meta, "tree", meta)
+        if tree is None or not hasattr(tree, "items"):
+            raise OSError(f"checkpoint {step} has no readable tree metadata")
+        return {k: tuple(v.shape) for k, v in tree.items()}
+
+    def _set_aside(self, step: int) -> str:
+        """Moves checkpoint ``step`` out of the manager's directory; returns where to."""
+        aside = f"{self.directory}-unreadable"
+        os.makedirs(aside, exist_ok=True)
+        dest = os.path.join(aside, str(step))
+        n = 1
+        while os.path.exists(dest):
+            dest, n = os.path.join(aside, f"{step}.{n}"), n + 1
+        shutil.move(os.path.join(self.directory, str(step)), dest)
+        self.manager.reload()
+        return dest
+
+
+def _leaves(tree: Any) -> list[tuple[str, Any]]:
+    """``(tree path, leaf)`` of every non-empty leaf."""
+    flat = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return [(jax.tree_util.keystr(p), x) for p, x in flat if np.size(x) > 0]
+
 
 def _pack(tree: Any) -> dict[str, Any]:
-    """Flat ``{index: leaf}`` without zero-size leaves (orbax refuses them; mjx.Data has some)."""
-    leaves = jax.tree.leaves(tree)
-    return {f"{i:05d}": x for i, x in enumerate(leaves) if np.size(x) > 0}
+    """Flat ``{tree path: leaf}`` without zero-size leaves (orbax refuses them)."""
+    out = dict(_leaves(tree))
+    if len(out) != len(_leaves(tree)):
+        raise ValueError("two leaves of the train state have the same tree path")
+    return out
 
 
 def _unpack(packed: dict[str, Any], target: Any) -> Any:
     """The inverse of `_pack`, with zero-size leaves (and the structure) from ``target``."""
+    flat, treedef = jax.tree_util.tree_flatten_with_path(target)
+    return jax.tree.unflatten(
+        treedef, [packed.get(jax.tree_util.keystr(p), x) for p, x in flat])
+
+
+def _pack_legacy(tree: Any) -> dict[str, Any]:
+    """The earlier format: ``{leaf index: leaf}`` (5 digits) without zero-size leaves."""
+    return {f"{i:05d}": x for i, x in enumerate(jax.tree.leaves(tree)) if np.size(x) > 0}
+
+
+def _legacy_names(tree: Any) -> dict[str, str]:
+    """``{leaf index: tree path}``, to name a mismatch of an earlier-format checkpoint."""
+    flat = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {f"{i:05d}": jax.tree_util.keystr(p) for i, (p, _) in enumerate(flat)}
+
+
+def _unpack_legacy(packed: dict[str, Any], target: Any) -> Any:
     leaves, treedef = jax.tree.flatten(target)
-    out = [packed.get(f"{i:05d}", x) for i, x in enumerate(leaves)]
-    return jax.tree.unflatten(treedef, out)
+    return jax.tree.unflatten(treedef, [packed.get(f"{i:05d}", x) for i, x in enumerate(leaves)])
+
+
+def _check_same(saved: dict[str, tuple[int, ...]], target: dict[str, Any], where: str,
+                names: dict[str, str] | None = None) -> None:
+    """Raises `CheckpointMismatch` at the first path (in the target's order) that is
+    missing from ``saved`` or has another shape, or the first saved path not in the
+    target."""
+    name = (lambda k: f"leaf {k} ({names.get(k, '?')})") if names else (lambda k: k)
+    for k, x in target.items():
+        if k not in saved:
+            raise CheckpointMismatch(
+                f"{where} does not fit this run's train state: it has no {name(k)} "
+                f"{tuple(np.shape(x))}; it was written by other code or settings")
+        if tuple(saved[k]) != tuple(np.shape(x)):
+            raise CheckpointMismatch(
+                f"{where} does not fit this run's train state: {name(k)} has shape "
+                f"{tuple(saved[k])} there, {tuple(np.shape(x))} here")
+    extra = [k for k in saved if k not in target]
+    if extra:
+        raise CheckpointMismatch(
+            f"{where} does not fit this run's train state: it has {name(extra[0])} "
+            f"{tuple(saved[extra[0]])}, which this train state lacks")

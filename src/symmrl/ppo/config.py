@@ -14,13 +14,14 @@ types, naming the allowed ones.
 from __future__ import annotations
 
 import dataclasses
+import os
 import typing
 from typing import Annotated, Any, Literal, NamedTuple
 
 import tyro
 
 from symmrl import compile_cache as _compile_cache
-from symmrl.config import merge_overrides, replace_checked
+from symmrl.config import check_fields, merge_overrides, replace_checked
 
 Variant = Literal["ppo", "aug", "eqic"]
 LRSchedule = Literal["fixed", "adaptive"]
@@ -133,6 +134,7 @@ class PPOConfig:
     """Start training with random elapsed episode steps, so time-limit resets are spread out."""
 
     def __post_init__(self):
+        check_fields(self)  # types: e.g. num_envs=True is refused, not 1 env
         for name in ("num_envs", "num_steps", "num_epochs", "num_minibatches"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
@@ -206,7 +208,8 @@ class TrainConfig:
     out: str = "runs"
     """Parent directory of run directories."""
     name: str = ""
-    """Run directory name under --out (default: <task>-<variant>-s<seed>-<time>)."""
+    """Run directory name under --out, a relative path without '..' (default:
+    <task>-<variant>-s<seed>-<time>)."""
     progress: bool = True
     """Show a progress bar."""
     compile_cache: str = _compile_cache.DEFAULT
@@ -225,6 +228,9 @@ class TrainConfig:
     """Task overrides passed to symmrl.envs.make (YAML 'env:' section)."""
 
     def __post_init__(self):
+        if isinstance(self.env, dict):
+            object.__setattr__(self, "env", tuple(sorted(self.env.items())))
+        check_fields(self, skip=("env",))  # types: e.g. checkpoint_every=2.5 is refused
         _check_choice("variant", self.variant, Variant)
         for name in ("total_steps", "seeds", "updates_per_call", "keep_checkpoints"):
             v = getattr(self, name)
@@ -242,8 +248,13 @@ class TrainConfig:
             raise ValueError(f"time_limit must be >= 0 seconds (0: none), got {self.time_limit!r}")
         if self.checkpoint_every < 0:
             raise ValueError(f"checkpoint_every must be >= 0, got {self.checkpoint_every}")
-        if isinstance(self.env, dict):
-            object.__setattr__(self, "env", tuple(sorted(self.env.items())))
+        if os.path.isabs(self.name) or ".." in self.name.replace("\\", "/").split("/"):
+            raise ValueError(f"name must be a relative path under --out without '..', got "
+                             f"{self.name!r}; --out picks the parent directory")
+        taken = sorted({"num_envs", "randomize"} & {k for k, _ in self.env})
+        if taken:
+            raise ValueError(f"env: {', '.join(taken)} is not a task setting (the batch is "
+                             "ppo.num_envs, --num-envs)")
         if self.total_steps < self.ppo.batch_size:
             raise ValueError(
                 f"total_steps = {self.total_steps} is less than one update "

@@ -122,6 +122,13 @@ class RunLogger:
                      f"sps {sps:,.0f}"]
             parts += [f"{key} {last[key]:.4g}" for key in _PRINT_KEYS if key in last]
             self.write(" | ".join(parts))
+        resets = m.get("env/nan_resets")
+        if resets is not None and np.nansum(resets) > 0:
+            self.write(
+                f"warning: env/nan_resets {np.nanmax(resets):.3g} in updates "
+                f"{first_update + 1}-{first_update + k}: envs were reset after a non-finite "
+                "physics state (the fraction of env steps, per update); check the task "
+                "settings (e.g. push_vel, dt, gains) - training on such resets is unreliable")
         if extra:
             shown = [f"{key[5:]} {np.nanmean(v):.4g}" for key, v in extra.items()
                      if key.endswith(("heading_error", "return", "upright_frac"))
@@ -144,7 +151,13 @@ class RunLogger:
 
 
 def _truncate_csv(path: str, start_update: int) -> None:
-    """Drops rows after ``start_update`` (written before a crash, redone on resume)."""
+    """Drops rows after ``start_update`` (written before a crash, redone on resume) and
+    a row a kill cut short.
+
+    The kept rows go to a temporary file that then replaces ``metrics.csv`` in one
+    rename, so a kill during the rewrite leaves the old file or the new one, never a
+    truncated one; nothing is rewritten when no row is dropped.
+    """
     if not os.path.exists(path):
         return
     with open(path, newline="") as f:
@@ -152,8 +165,22 @@ def _truncate_csv(path: str, start_update: int) -> None:
     if not rows:
         return
     header, body = rows[0], rows[1:]
-    keep = [r for r in body if r and int(r[0]) <= start_update]
-    with open(path, "w", newline="") as f:
+    keep = [r for r in body if len(r) == len(header) and _update_of(r) <= start_update]
+    if len(keep) == len(body):
+        return
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _update_of(row: list[str]) -> float:
+    """The update number of a CSV row (a row cut short by a kill: infinity, dropped)."""
+    try:
+        return int(row[0])
+    except ValueError:
+        return math.inf

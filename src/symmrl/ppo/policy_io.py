@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
 from collections.abc import Callable
 from typing import Any
 
@@ -74,11 +75,31 @@ def save(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) -> None
         else:
             tree["dense_actor"] = export(state.params)
     tree = jax.device_get(tree)  # host arrays: the files name no device topology
+    # write the new policy beside the old one, then swap it in: a kill at any moment
+    # leaves a complete policy (the old or the new; `_policy_dir` finds a swapped-out one)
+    new, old = directory + ".new", directory + ".old"
+    _recover(directory)
+    shutil.rmtree(new, ignore_errors=True)
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(os.path.join(directory, "params"), tree, force=True)
+    ckpt.save(os.path.join(new, "params"), tree)
     ckpt.wait_until_finished()
-    with open(os.path.join(directory, "policy.yaml"), "w") as f:
+    with open(os.path.join(new, "policy.yaml"), "w") as f:
         yaml.safe_dump(meta, f, sort_keys=False)
+        f.flush()
+        os.fsync(f.fileno())
+    if os.path.exists(directory):
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(directory, old)
+    os.replace(new, directory)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _recover(directory: str) -> None:
+    """Completes a swap that a kill interrupted: ``directory`` missing but its swapped-out
+    ``.old`` complete puts the old one back."""
+    old = directory + ".old"
+    if not os.path.exists(directory) and os.path.exists(os.path.join(old, "policy.yaml")):
+        os.replace(old, directory)
 
 
 def restore_portable(path: str) -> Any:
@@ -152,8 +173,10 @@ class SavedPolicy:
 
 
 def _policy_dir(run_or_policy_dir: str) -> str | None:
-    """The directory holding ``policy.yaml``: the argument or its ``policy/``."""
-    for d in (run_or_policy_dir, os.path.join(run_or_policy_dir, "policy")):
+    """The directory holding ``policy.yaml``: the argument or its ``policy/`` (or
+    ``policy.old/``, where a kill interrupted `save`'s swap)."""
+    for d in (run_or_policy_dir, os.path.join(run_or_policy_dir, "policy"),
+              os.path.join(run_or_policy_dir, "policy.old")):
         if os.path.exists(os.path.join(d, "policy.yaml")):
             return os.path.abspath(d)
     return None
@@ -164,8 +187,15 @@ def read_meta(run_or_policy_dir: str) -> dict[str, Any] | None:
     d = _policy_dir(run_or_policy_dir)
     if d is None:
         return None
-    with open(os.path.join(d, "policy.yaml")) as f:
-        return yaml.safe_load(f)
+    path = os.path.join(d, "policy.yaml")
+    try:
+        with open(path) as f:
+            meta = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as e:
+        raise ValueError(f"cannot read {path}: {' '.join(str(e).split())}") from e
+    if not isinstance(meta, dict) or "task" not in meta:
+        raise ValueError(f"{path} is not a policy description (no 'task' in it)")
+    return meta
 
 
 def load(run_or_policy_dir: str) -> SavedPolicy:
@@ -177,5 +207,10 @@ def load(run_or_policy_dir: str) -> SavedPolicy:
     meta = read_meta(run_or_policy_dir)
     if meta is None:
         raise ValueError(f"no trained policy in {run_or_policy_dir} (policy/policy.yaml missing)")
-    return SavedPolicy(meta, restore_portable(os.path.join(_policy_dir(run_or_policy_dir),
-                                                           "params")))
+    params = os.path.join(_policy_dir(run_or_policy_dir), "params")
+    try:
+        tree = restore_portable(params)
+    except Exception as e:  # noqa: BLE001 - orbax / tensorstore read errors
+        raise ValueError(f"cannot read the policy parameters in {params} "
+                         f"({type(e).__name__}: {' '.join(str(e).split())[:300]})") from e
+    return SavedPolicy(meta, tree)

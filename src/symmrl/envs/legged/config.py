@@ -8,6 +8,7 @@ names. The subclass gives ``dr`` its default, its robot's ranges (`Robot.dr`).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -77,6 +78,16 @@ class LeggedConfig:
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"{name} must be None or >= 1, got {v}")
+        if not self.push_interval >= 1:
+            raise ValueError(f"push_interval must be >= 1 steps (push=false turns pushes "
+                             f"off), got {self.push_interval!r}")
+        if not 0.0 <= self.push_vel < math.inf:
+            raise ValueError(f"push_vel must be a finite speed >= 0 m/s, got {self.push_vel!r}")
+        # every legged task stacks observation frames; 1: no stacking
+        history = getattr(self, "history_length", 1)
+        if not history >= 1:
+            raise ValueError(f"history_length must be >= 1 frames (1: the current one "
+                             f"only), got {history!r}")
 
     def solver_settings(self, profiles: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
         """The solver fields in effect: each set field, else the physics profile's value
