@@ -103,7 +103,7 @@ def tyro_cli(*args: Any, **kwargs: Any) -> Any:
             return tyro.cli(*args, **kwargs)
     except SystemExit as e:
         text, buf = buf.getvalue(), io.StringIO()
-        if e.code not in (0, None) and "╭" in text:
+        if e.code not in (0, None) and text.strip():
             print(f"error: {box_message(text)}", file=sys.stderr, flush=True)
         else:
             sys.stderr.write(text)
@@ -112,12 +112,14 @@ def tyro_cli(*args: Any, **kwargs: Any) -> Any:
         sys.stderr.write(buf.getvalue())
 
 
-_RULE = re.compile(r"^[\s│]*─{3,}[\s│]*$")
+_RULE = re.compile(r"^[\s│|]*[─-]{3,}[\s│|]*$")
 
 
 def box_message(text: str) -> str:
     """The message of one of tyro's error boxes as one line: its first section (the
-    error), plus the flags of a "Perhaps you meant" section."""
+    error), plus the flags of a "Perhaps you meant" section. On a terminal the box is
+    drawn with box characters, its title in the top edge; elsewhere the title is a line
+    of its own above a rule of dashes."""
     sections: list[list[str]] = [[]]
     for line in text.splitlines():
         if line.lstrip().startswith(("╭", "╰")):
@@ -125,7 +127,10 @@ def box_message(text: str) -> str:
         if _RULE.match(line):
             sections.append([])
             continue
-        sections[-1].append(line.replace("│", " ").strip())
+        if line.strip():
+            sections[-1].append(line.replace("│", " ").strip())
+    if "╭" not in text and len(sections) > 1 and len(sections[0]) == 1:
+        sections = sections[1:]  # the title line
     first = " ".join(" ".join(sections[0]).split())
     m = re.match(r"^Error parsing ([^:]*): ", first)
     if m:  # "--num-envs: ..." (with the type below); a dataclass's own check: its message

@@ -68,15 +68,12 @@ class EvalCLI:
     """JAX persistent compilation cache directory ('' = off)."""
 
     def __post_init__(self):
-        if not os.path.isdir(self.run):
-            raise ValueError(f"--run {self.run}: no such run directory")
         for name in ("num_envs", "episodes"):
             v = getattr(self, name)
             if v is not None and v < 1:
                 raise ValueError(f"{name} must be >= 1, got {v}")
         if self.discard is not None and self.discard < 0:
             raise ValueError(f"discard must be >= 0, got {self.discard}")
-        out_path(self)  # a bad --out fails now, not after the evaluation
 
 
 def out_path(args: EvalCLI) -> str:
@@ -208,6 +205,9 @@ def format_table(results: dict[str, Any]) -> str:
 
 def _evaluate(argv):
     args, settings = parse_args(argv)
+    if not os.path.isdir(args.run):
+        raise ValueError(f"--run {args.run}: no such run directory")
+    out_path(args)  # a bad --out fails now, not after the evaluation
     compile_cache.enable(args.compile_cache)
     log = lambda line: print(line, file=sys.stderr, flush=True)
     return args, evaluate(args, settings, log=log)

@@ -573,15 +573,22 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             log.write(line)
         u = start
         if u < total:
-            loop = parallel.sharded_loop(trainer, cfg.updates_per_call, mesh, state, cfg.seeds)
-            cached = ("cached next time" if compile_cache.active() else
-                      "the compile cache is off")
-            estimate = compile_estimate(cfg.task, platform)
-            log.write(f"compiling (≈{estimate} s; {cached}) ...")
-            stop.busy = f"compiling (≈{estimate} s)"
-            t0 = time.monotonic()
-            step = _in_thread(lambda: loop.lower(state, np.int32(1)).compile())
-            log.write(f"compiled in {time.monotonic() - t0:.1f} s")
+            # a `built` trainer passed again (tests, sweeps) reuses its compiled program
+            compiled = trainer.__dict__.setdefault("_symmrl_compiled", {})
+            key = (cfg.updates_per_call, cfg.seeds, tuple(d.id for d in mesh.devices.flat))
+            step = compiled.get(key)
+            if step is None:
+                loop = parallel.sharded_loop(trainer, cfg.updates_per_call, mesh, state,
+                                             cfg.seeds)
+                cached = ("cached next time" if compile_cache.active() else
+                          "the compile cache is off")
+                estimate = compile_estimate(cfg.task, platform)
+                log.write(f"compiling (≈{estimate} s; {cached}) ...")
+                stop.busy = f"compiling (≈{estimate} s)"
+                t0 = time.monotonic()
+                step = compiled[key] = _in_thread(
+                    lambda: loop.lower(state, np.int32(1)).compile())
+                log.write(f"compiled in {time.monotonic() - t0:.1f} s")
             log.restart_clock()  # the first call's steps/s leaves the compile out
             stop.busy = f"the current host call (at most about {CALL_SECONDS:.0f} s)"
         per_update = None

@@ -53,6 +53,7 @@ class Checkpointer:
             self.directory,
             options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True,
                                                  enable_async_checkpointing=False),
+            item_handlers=ocp.StandardCheckpointHandler(),
         )
 
     def save(self, step: int, state: Any, config: dict[str, Any] | None = None) -> None:
@@ -135,9 +136,7 @@ class Checkpointer:
         self.manager.close()
 
     def _saved_shapes(self, step: int) -> dict[str, tuple[int, ...]]:
-        meta = ocp.StandardCheckpointer().metadata(os.path.join(self.directory, str(step),
-                                                                "default"))
-        meta = getattr(meta, "item_metadata", meta)
+        meta = self.manager.item_metadata(step)
         tree = getattr(meta, "tree", meta)
         if tree is None or not hasattr(tree, "items"):
             raise OSError(f"checkpoint {step} has no readable tree metadata")

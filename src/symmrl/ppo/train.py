@@ -124,9 +124,15 @@ class Trainer:
     def init_seeds(self, seed: int, seeds: int) -> TrainState:
         """``seeds`` independent states for seeds ``seed, seed + 1, ...`` (stacked if > 1)."""
         if seeds == 1:
-            return jax.jit(self.init)(jax.random.PRNGKey(seed))
+            return self._jitted_init[0](jax.random.PRNGKey(seed))
         keys = jnp.stack([jax.random.PRNGKey(seed + i) for i in range(seeds)])
-        return jax.jit(jax.vmap(self.init))(keys)
+        return self._jitted_init[1](keys)
+
+    @functools.cached_property
+    def _jitted_init(self):
+        """``(jit(init), jit(vmap(init)))``, made once: each call of `init_seeds` (a run
+        and its resume in one process) reuses the compiled program."""
+        return jax.jit(self.init), jax.jit(jax.vmap(self.init))
 
     # ------------------------------------------------------------------ update
 
