@@ -10,6 +10,10 @@ import csv
 import glob
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -168,6 +172,15 @@ def test_bad_input_is_one_line_and_exit_2(case, tmp_path, capsys, request):
         assert f"(pid {os.getpid()})" in lines[0]
     if case == "absolute name":
         assert not os.path.exists(tmp_path / "abs")
+
+
+def test_eval_says_where_it_writes(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    at = lambda out: ev.out_path(ev.EvalCLI(run=str(run), out=out))
+    assert at("eval.json") == str(run / "eval.json")
+    assert at("sub/../phys.json") == str(run / "phys.json")
+    assert at(str(tmp_path / "elsewhere.json")) == str(tmp_path / "elsewhere.json")
 
 
 def test_numbers_pyyaml_reads_as_strings_and_unchecked_types(tmp_path):
@@ -381,3 +394,51 @@ def test_nan_resets_reach_the_console(tmp_path, capsys):
     log.close()
     assert ("warning: env/nan_resets 0.15 in updates 3-4: envs were reset after a "
             "non-finite physics state") in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------- kill -9
+
+def _train(*args):
+    new = [] if "--resume" in args else ["--config", "probe", "--variant", "ppo"]
+    return [sys.executable, "-m", "symmrl.train", *new, "--checkpoint-every", "20",
+            "--no-progress", "--compile-cache", "", *args]
+
+
+@pytest.mark.slow
+def test_kill_9_then_resume_is_bit_exact_and_the_lock_keeps_a_second_process_out(tmp_path):
+    """About 60 s: a real training process, a second one refused while it runs, SIGKILL,
+    then --resume: the result is the uninterrupted run's, bit for bit."""
+    out = str(tmp_path)
+    run_dir = os.path.join(out, "k")
+    first = subprocess.Popen(_train("--total-steps", str(5000 * 64 * 24), "--out", out,
+                                    "--name", "k"), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 240
+        while not os.path.isdir(os.path.join(run_dir, "checkpoints", "20")):
+            assert first.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+        second = subprocess.run(_train("--resume", run_dir), capture_output=True, text=True,
+                                timeout=240)
+        assert first.poll() is None  # still training: the refusal was the lock's
+        assert second.returncode == 2, second.stderr
+        assert f"is in use by another training process (pid {first.pid})" in second.stderr
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    saved = max(int(n) for n in os.listdir(os.path.join(run_dir, "checkpoints")) if n.isdigit())
+    total = (saved + 30) * 64 * 24
+    resumed = subprocess.run(_train("--resume", run_dir, "--total-steps", str(total)),
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    whole = subprocess.run(_train("--total-steps", str(total), "--out", out, "--name", "w"),
+                           capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr[-2000:]
+    cfg, _ = train.parse_args(["--config", "probe", "--variant", "ppo"])
+    target = train.build(cfg)[1].init_seeds(0, 1)
+    step = saved + 30
+    _leaves_equal(Checkpointer(os.path.join(run_dir, "checkpoints")).restore(target, step),
+                  Checkpointer(os.path.join(out, "w", "checkpoints")).restore(target, step))
+    rows = _rows(run_dir)
+    assert [int(r["update"]) for r in rows] == list(range(1, step + 1))  # contiguous
+    assert rows == _rows(os.path.join(out, "w"))

@@ -8,7 +8,8 @@ Examples::
 
 Settings are resolved as: dataclass defaults (reference stand-turning values) < the YAML
 preset (``--config``, a shipped preset by name or a file; without it the task's own
-preset, e.g. ``configs/stand_turn.yaml``; when resuming, the run's own ``config.yaml``) <
+preset, e.g. ``configs/stand_turn.yaml``; when resuming, the run's own ``config.yaml``,
+and ``--config`` is an error) <
 command-line flags. On a CPU, without ``--config`` or ``--resume``, the preset is shrunk
 to a small first run (see `cpu_first_run`). The run directory holds ``config.yaml`` (resolved), ``metrics.csv``, ``tb/``
 (TensorBoard), ``checkpoints/`` (orbax; the full train state incl. env state and keys)
@@ -18,6 +19,13 @@ the checkpoint and ``policy/`` (exit code 3); ``--resume`` goes on from there. A
 SIGTERM / Ctrl-C exits at once without saving (exit code 128 + the signal's number).
 Non-finite parameters stop the run at once (`TrainingDiverged`, exit code 1) and are not
 saved.
+
+Run directories (`claim_run_dir`): a process locks its run directory (`RunLock`); a new
+run refuses one that holds a run, and starts afresh in one whose run ended before its
+first checkpoint; ``--resume`` restores the newest readable checkpoint
+(`symmrl.ppo.checkpoint.Checkpointer.restore_latest`), refuses a ``config.yaml`` edited
+since (the checkpoint stores the settings) and takes ``--learning-rate`` as a logged
+override of the state's step size (``RUN_DIR/overrides.yaml``).
 
 This module is the Python outside: it builds the env and `Trainer`, compiles one program
 of up to ``updates_per_call`` PPO updates (`symmrl.ppo.parallel.sharded_loop`), then
@@ -109,7 +117,9 @@ class TrainCLI:
     """YAML preset: a shipped preset by name (e.g. stand_turn) or a file; a partial
     TrainConfig, optional 'env:' section."""
     resume: str | None = None
-    """Continue the run in this directory from its latest checkpoint (same numbers)."""
+    """Continue the run in this directory from its newest readable checkpoint (same
+    numbers; its settings are kept: no --config or --env, --learning-rate is a logged
+    override)."""
     env: tuple[str, ...] = ()
     """Task overrides KEY=VALUE (values read as YAML; KEY.SUB=VALUE for nested settings) on
     top of the preset's 'env:' section, e.g. --env physics=fast reward_scales.upright=2.0;
@@ -534,7 +544,13 @@ def run(cfg: TrainConfig, resume: str | None = None, built: tuple | None = None)
 
 def run_status(cfg: TrainConfig, resume: str | None = None,
                built: tuple | None = None) -> tuple[str, str | None]:
-    """`run`, returning ``(run_dir, why it stopped early or None)``."""
+    """`run`, returning ``(run_dir, why it stopped early or None)``.
+
+    Raises:
+      RunDirError: the run directory is in use, holds a run (new run), or its checkpoint
+        cannot be used (resume); see `claim_run_dir`.
+      TrainingDiverged: non-finite parameters.
+    """
     from symmrl.ppo import parallel, policy_io
     from symmrl.ppo.checkpoint import Checkpointer
     from symmrl.ppo.logging import RunLogger
