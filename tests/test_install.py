@@ -79,7 +79,8 @@ def test_wheel_carries_every_mjcf_file_and_preset(tmp_path):
 def test_wheel_installs_and_runs_outside_the_repo(tmp_path):
     """Builds the wheel, installs it (not editable, offline) in a fresh venv that borrows
     this environment's dependencies, and from a directory outside the repo builds and
-    steps stand_turn and finds the presets by name. About 30 s on 2 cores."""
+    steps stand_turn and finds the presets by name, then trains (probe), evaluates and
+    views with the README's commands. About 2 min on 2 cores."""
     wheel = _build_wheel(tmp_path)
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
@@ -114,6 +115,18 @@ def test_wheel_installs_and_runs_outside_the_repo(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.startswith("stepped (2, "), out.stdout
     assert "Failed to import" not in out.stdout
+    # the README's commands from outside the repo: train, evaluate, view
+    for cmd, made in [
+        (["symmrl.train", "--task", "probe", "--config", "probe", "--total-steps", "6144",
+          "--out", "runs", "--name", "p", "--no-progress"], "runs/p/policy/policy.yaml"),
+        (["symmrl.eval", "--run", "runs/p"], "runs/p/eval.json"),
+        (["symmrl.view", "--task", "stand_turn", "--actions", "zero", "--steps", "3",
+          "--no-twin", "--out", "r.rrd"], "r.rrd"),
+    ]:
+        out = subprocess.run([str(py), "-m", *cmd], cwd=away, capture_output=True,
+                             text=True, env=env, timeout=600)
+        assert out.returncode == 0, (cmd, out.stdout[-2000:], out.stderr[-2000:])
+        assert (away / made).exists(), (cmd, made)
 
 
 def test_mjx_warp_lines_stay_off_stdout():
