@@ -23,6 +23,9 @@ import golden_record  # tests/golden_record.py (tests/ is on sys.path under pyte
 import numpy as np
 import pytest
 
+# shares the session's compiled stand_turn step (conftest `pure_step`) on one xdist worker
+pytestmark = pytest.mark.xdist_group("stand_turn_pure")
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 GOLDEN = os.path.join(HERE, "golden")
 

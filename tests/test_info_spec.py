@@ -8,6 +8,9 @@ import pytest
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols, UnitFlip
 from symmrl.symmetry import negated, polar_vector, quadruped_joints, quadruped_legs
 
+# shares the session's compiled stand_turn step (conftest `pure_step`) on one xdist worker
+pytestmark = pytest.mark.xdist_group("stand_turn_pure")
+
 SPEC = InfoSpec((
     InfoTerm("t", None, "a counter"),
     InfoTerm("clock", PhaseShift(0.5)),

@@ -4,6 +4,7 @@ diagnostics they are judged by (symmrl.nets, symmrl.ppo.train)."""
 
 import dataclasses
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -85,12 +86,12 @@ def test_torch_init_and_output_scale_shrink_the_initial_means(kind):
 
 
 def test_bad_option_names_are_errors_naming_the_allowed_values():
-    with pytest.raises(ValueError, match="unknown std_param 'exp'; choose one of: log, raw"):
-        PPOConfig(std_param="exp")
-    with pytest.raises(ValueError, match="unknown weight_init 'he'; choose one of: lecun, torch"):
-        PPOConfig(weight_init="he")
-    with pytest.raises(ValueError, match="unknown aug_mode 'x'; choose one of: minibatch, "):
-        PPOConfig(aug_mode="x")
+    for field, bad, allowed in [("std_param", "exp", "'log', 'raw'"),
+                                ("weight_init", "he", "'lecun', 'torch'"),
+                                ("aug_mode", "x", "'minibatch', 'reference'")]:
+        with pytest.raises(ValueError, match=re.escape(
+                f"PPOConfig.{field} must be one of [{allowed}]; got '{bad}'")):
+            PPOConfig(**{field: bad})
     with pytest.raises(ValueError, match="actor_out_scale must be > 0"):
         PPOConfig(actor_out_scale=0.0)
     with pytest.raises(ValueError, match="unknown std_param 'exp'"):

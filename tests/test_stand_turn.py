@@ -19,6 +19,9 @@ from symmrl.envs.base import State
 from symmrl.envs.robots import cyberdog2 as cd2
 from symmrl.envs.stand_turn import CONTACT_BODIES, EXTRAS_SPEC, StandTurnRewards
 
+# shares the session's compiled stand_turn step (conftest `pure_step`) on one xdist worker
+pytestmark = pytest.mark.xdist_group("stand_turn_pure")
+
 REWARD_SCALES = StandTurnRewards()
 
 

@@ -16,6 +16,9 @@ import pytest
 
 from symmrl import view
 
+# shares the session's compiled stand_turn step (conftest `pure_step`) on one xdist worker
+pytestmark = pytest.mark.xdist_group("stand_turn_pure")
+
 
 @pytest.fixture(scope="module")
 def recorded():
