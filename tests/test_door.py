@@ -321,6 +321,8 @@ def test_reduce_and_combine_give_the_paper_numbers():
     assert not any("ood" in n for n in names)
 
 
+@pytest.mark.slow  # a long rollout (25-55 s on 2 cores); the success rule itself is checked
+# on hand-built states by default
 def test_a_door_pushed_by_a_scripted_force_opens_and_succeeds(env, reset, step):
     """40 N along +x on the panel's centre of mass, zero actions, t held at 50 (so that
     hand_down, which needs the robot up by t = 80, does not end the episode). The door
