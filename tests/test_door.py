@@ -21,6 +21,9 @@ from symmrl.envs.door import EXTRAS_SPEC, FRAME_SPEC, success
 from symmrl.envs.protocol import EpisodeRecords
 from symmrl.envs.robots import cyberdog2 as cd2
 
+# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+pytestmark = pytest.mark.xdist_group("door_step")
+
 # door.urdf (SymmLoco legged_gym/resources/robots/cyberdog2/urdf/door.urdf), transcribed
 URDF_PANEL = {"size": (0.9, 0.05, 2.8), "origin": (0.45, -0.025, 0.0)}
 URDF_FRAME = {"size": (0.05, 0.06, 2.84)}

@@ -25,6 +25,9 @@ from symmrl.envs.info_spec import InfoSpec
 from symmrl.envs.robots import go1
 from symmrl.symmetry import SignedPerm, quadruped_joints
 
+# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+pytestmark = pytest.mark.xdist_group("dribble_step")
+
 
 @pytest.fixture(scope="module")
 def env():

@@ -21,6 +21,9 @@ from symmrl import train  # noqa: E402
 from symmrl.envs import make  # noqa: E402
 from symmrl.ppo import policy_io  # noqa: E402
 
+# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+pytestmark = pytest.mark.xdist_group("export_runs")
+
 PROBE = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
 TINY = ["--num-envs", "8", "--num-steps", "4", "--num-minibatches", "2", "--num-epochs", "1",
         "--actor-hidden", "8", "6", "--critic-hidden", "8", "--no-progress",

@@ -30,6 +30,9 @@ from symmrl.ppo import policy_io
 from symmrl.ppo.checkpoint import Checkpointer, CheckpointMismatch
 from symmrl.ppo.config import PPOConfig, TrainConfig, to_dict
 
+# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+pytestmark = pytest.mark.xdist_group("robustness_run")
+
 TINY = PPOConfig(num_envs=4, num_steps=4, num_minibatches=2, num_epochs=1,
                  actor_hidden=(8,), critic_hidden=(8,), learning_rate=1e-3)
 FLAGS = ["--task", "probe", "--variant", "ppo", "--num-envs", "4", "--num-steps", "4",

@@ -23,6 +23,9 @@ from symmrl.envs.robots.cyberdog2 import CYBERDOG2
 from symmrl.envs.slope_eval import PROTOCOL, SlopeEval
 from symmrl.envs.stand_turn import EXTRAS_SPEC
 
+# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+pytestmark = pytest.mark.xdist_group("slope_step")
+
 
 @pytest.fixture(scope="module")
 def slope():
