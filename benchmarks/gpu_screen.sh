@@ -47,7 +47,12 @@ while :; do
   python3 benchmarks/screen_table.py "$runs"
   pack
   [ "$alive" -eq 0 ] && break
-  sleep "${PRINT_EVERY:-60}"
+  # wait up to PRINT_EVERY s, but wake as soon as the last run ends: its packing must not
+  # wait out a long print interval (session 10 lost its last packing to that)
+  for _ in $(seq "${PRINT_EVERY:-60}"); do
+    sleep 1; any=0; for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && any=1; done
+    [ "$any" -eq 0 ] && break
+  done
 done
 for d in "${dirs[@]}"; do [ -f "$d.exit_code" ] && mv "$d.exit_code" "$d/exit_code"; done
 if [ "${EVAL:-0}" = 1 ]; then

@@ -89,3 +89,21 @@ def test_legend_tells_runs_of_the_same_settings_apart_by_directory(tmp_path):
     assert plot.labels([a, d]) == [f"eqic (probe, 1 seed(s)): {a}",
                                    f"eqic (probe, 1 seed(s)): {d}"]
     assert main([a, b, "--out", str(tmp_path / "p.png")]) == 0
+
+
+def test_pool_runs_of_the_same_label(tmp_path, capsys):
+    a, b = _run(tmp_path, "a", "eqic"), _run(tmp_path, "b", "eqic")
+    rows = (tmp_path / "b" / "metrics.csv").read_text().splitlines()
+    # run b: every value +4, and one step fewer (steps are pooled where all runs have them)
+    shifted = [rows[0]] + [",".join(r.split(",")[:3] + [str(float(r.split(",")[3]) + 4)])
+                           for r in rows[1:5]]
+    (tmp_path / "b" / "metrics.csv").write_text("\n".join(shifted) + "\n")
+    steps, mean, lo, hi = plot.pool_curves([read_curve(a, "episode/return"),
+                                            read_curve(b, "episode/return")])
+    assert steps == [100.0, 200.0]
+    assert mean == [3.0, 4.0] and lo == [1.0, 2.0] and hi == [5.0, 6.0]
+    single = read_curve(a, "episode/return")
+    assert plot.pool_curves([single]) == single
+    out = tmp_path / "p.png"
+    assert main([a, b, "--labels", "eqic", "eqic", "--pool", "--out", str(out)]) == 0
+    assert os.path.getsize(out) > 1000

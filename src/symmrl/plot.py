@@ -9,6 +9,13 @@ same (same variant, task and seeds) add their run directory.
   python -m symmrl.plot runs/stand_turn-* --metric episode/return episode/length --out c.png
   python -m symmrl.plot runs/a runs/b --labels "aug, weighted" "aug, unweighted" \
       --metric opt/grad_norm --log opt/grad_norm --out grad.png
+
+With ``--pool``, runs that get the same label (e.g. one run per seed, given the same
+``--labels``) are drawn as one line: the mean over the runs (each run's own mean over its
+seeds) at the steps that all of them reached, shaded min–max over the runs:
+
+  python -m symmrl.plot runs/eqic_s13 runs/eqic_s14 runs/ppo --labels eqic eqic ppo --pool \
+      --metric eval/left/heading_error --out headline.png
 """
 
 from __future__ import annotations
@@ -50,6 +57,21 @@ def read_curve(run_dir: str, metric: str) -> tuple[list[float], list[float], lis
             [min(by_step[s]) for s in steps], [max(by_step[s]) for s in steps])
 
 
+def pool_curves(curves: Sequence[tuple[list[float], list[float], list[float], list[float]]]
+                ) -> tuple[list[float], list[float], list[float], list[float]]:
+    """One ``(steps, mean, lo, hi)`` from several runs' `read_curve` results: at the steps
+    every run has, the mean of the runs' means and the min / max of their means (the
+    spread over runs, e.g. over seeds trained as separate runs). A single run is returned
+    unchanged, its own spread over seeds included."""
+    if len(curves) == 1:
+        return curves[0]
+    means = [dict(zip(c[0], c[1], strict=True)) for c in curves]
+    steps = sorted(set.intersection(*(set(m) for m in means)))
+    vals = [[m[s] for m in means] for s in steps]
+    return (steps, [sum(v) / len(v) for v in vals], [min(v) for v in vals],
+            [max(v) for v in vals])
+
+
 def label(run_dir: str) -> str:
     """The run's variant (and task) from its config, else the directory name."""
     try:
@@ -87,6 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "the run directory where those are the same)")
     p.add_argument("--log", nargs="+", default=[], metavar="METRIC",
                    help="metrics drawn on a log y axis")
+    p.add_argument("--pool", action="store_true",
+                   help="draw runs of the same label as one line: mean over the runs at the "
+                   "steps all of them reached, shaded min-max over the runs")
     p.add_argument("--title", default="")
     args = p.parse_args(argv)
     if args.labels is not None and len(args.labels) != len(args.runs):
@@ -113,13 +138,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
                              squeeze=False)
+    groups: dict[str, list[str]] = defaultdict(list)  # label -> runs, in first-seen order
+    for run, name in zip(args.runs, names, strict=True):
+        groups[name if args.pool else f"{len(groups)}\0{name}"].append(run)
     for ax, metric in zip(axes.flat, args.metric, strict=False):
-        for run, name in zip(args.runs, names, strict=True):
+        for key, runs in groups.items():
+            name = key.split("\0")[-1]
             try:
-                steps, mean, lo, hi = read_curve(run, metric)
+                curves = [read_curve(run, metric) for run in runs]
             except (OSError, KeyError) as e:
                 print(f"error: {e}", file=sys.stderr)
                 return 2
+            steps, mean, lo, hi = pool_curves(curves)
+            if len(runs) > 1:
+                name = f"{name} ({len(runs)} runs)"
             (line,) = ax.plot(steps, mean, label=name)
             ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("environment steps")
