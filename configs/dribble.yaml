@@ -1,6 +1,6 @@
 # Dribbling (Go1), reference hyperparameters (SymmLoco branch dribbling, dribblebot configs): 3000 envs, 15000 iterations,
-# lr 5e-5. The reference's adaptation module [256, 128] (an MLP of the history feeding the actor)
-# is not built yet: the actor reads the 15-frame history directly (docs/deviations.md, Go1 / dribble).
+# lr 5e-5. As the reference, the actor reads the 15-frame history and the output of an adaptation
+# module [256, 128] -> 6 (an MLP of the history, trained end to end; equivariant in eqic).
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: dribble
 total_steps: 1080000000    # 15000 iterations x 3000 envs x 24 steps
@@ -27,6 +27,7 @@ ppo:
   max_grad_global_norm: 1.0
   actor_hidden: [512, 256, 128]
   critic_hidden: [512, 256, 128]
+  adaptation_hidden: [256, 128]   # the actor's adaptation module: history -> 6, fed to the actor
   activation: elu
   init_std: 1.0
 env: {}                    # the reference's task settings are DribbleConfig's defaults

@@ -178,10 +178,16 @@ def exported_policy(meta: dict, tree: Any, seed_index: int = 0) -> ExportedPolic
     """The plain arrays of seed ``seed_index`` of a saved policy (`symmrl.ppo.policy_io.load`).
 
     Raises:
-      ValueError: a seed index out of range (naming the allowed ones), or an activation
-        that cannot be exported.
+      ValueError: a seed index out of range (naming the allowed ones), an activation
+        that cannot be exported, or an actor with an adaptation module (not one chain of
+        dense layers; not supported yet).
     """
     from symmrl.ppo.policy_io import SavedPolicy
+
+    if meta.get("adaptation_hidden"):
+        raise ValueError(f"the actor has an adaptation module (adaptation_hidden "
+                         f"{meta['adaptation_hidden']}), which is not one chain of dense "
+                         f"layers; its export is not supported yet")
 
     seeds = int(meta.get("seeds", 1))
     if not 0 <= seed_index < seeds:

@@ -618,12 +618,16 @@ class ObsSpec:
 class MDPSymmetry:
     """How the group acts on an env's actor observation, critic observation and action.
 
-    The value function is invariant; rewards and dones are invariant.
+    The value function is invariant; rewards and dones are invariant. ``adaptation``
+    (optional) is the representation of what an adaptation module of the actor's
+    observation outputs, the quantities it stands for (dribble: the critic's privileged
+    base and ball velocities; `PPOConfig.adaptation_hidden`); None: the task declares none.
     """
 
     obs: Rep
     critic_obs: Rep
     action: Rep
+    adaptation: Rep | None = None
 
     def __post_init__(self):
         obs, critic, act = as_rep(self.obs), as_rep(self.critic_obs), as_rep(self.action)
@@ -632,6 +636,8 @@ class MDPSymmetry:
         object.__setattr__(self, "obs", obs)
         object.__setattr__(self, "critic_obs", critic)
         object.__setattr__(self, "action", act)
+        if self.adaptation is not None:  # ValueError for another group
+            object.__setattr__(self, "adaptation", as_rep(self.adaptation, obs.group))
 
     @property
     def group(self) -> Group:

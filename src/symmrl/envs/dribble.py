@@ -23,6 +23,7 @@ from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
 from symmrl.envs.base import State, with_params
 from symmrl.envs.dribble_config import DribbleConfig, DribbleRewards
+from symmrl.envs.dribble_eval import PROTOCOL
 from symmrl.envs.dribble_obs import EXTRAS_SPEC, FRAME_SPEC
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift
 from symmrl.envs.registry import TaskSpec
@@ -136,8 +137,12 @@ class Dribble(lg.LeggedEnv):
 
     @property
     def symmetry(self) -> MDPSymmetry:
+        """Frame, frame ⊕ extras, joints; the adaptation module's output stands for the
+        extras (base velocity in the body frame, ball velocity in the world frame), as the
+        reference's ``[rep_O3, rep_O3]``."""
         frame = FRAME_SPEC.rep
-        return MDPSymmetry(frame, frame.concat(EXTRAS_SPEC.rep), GO1.joint_rep)
+        return MDPSymmetry(frame, frame.concat(EXTRAS_SPEC.rep), GO1.joint_rep,
+                           EXTRAS_SPEC.rep)
 
     # ------------------------------------------------------------------ model
     def model(self, info: dict):
@@ -157,11 +162,15 @@ class Dribble(lg.LeggedEnv):
 
     # ------------------------------------------------------------------ commands
     def _sample_cmd(self, u: jax.Array) -> dict[str, jax.Array]:
-        """From ``u[6]`` ~ U(0, 1): vx, vy ~ U(±vel_range), both zeroed below min_vel; the
-        observed-only gait commands."""
+        """From ``u[6]`` ~ U(0, 1): vx, vy ~ U(±vel_range), both zeroed below min_vel (vy's
+        sign set by ``cmd_vy_sign``; ``eval_cmd``: fixed); the observed-only gait commands."""
         cfg = self.config
         v = cfg.vel_range * (2.0 * u[:2] - 1.0)
+        if cfg.cmd_vy_sign:
+            v = v.at[1].set(cfg.cmd_vy_sign * jnp.abs(v[1]))
         v = v * (jnp.linalg.norm(v) > cfg.min_vel)
+        if cfg.eval_cmd is not None:
+            v = jnp.asarray(cfg.eval_cmd, v.dtype)
         lerp = lambda r, x: r[0] + (r[1] - r[0]) * x
         return {"vx": v[0], "vy": v[1], "body_height": cfg.body_height_range * (2 * u[2] - 1),
                 "stance_width": lerp(cfg.stance_width_range, u[3]),
@@ -212,7 +221,7 @@ class Dribble(lg.LeggedEnv):
         info = self.info_spec.build({
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32),
             "shared": {"step": jnp.zeros((), jnp.int32)}, "cmd": self._sample_cmd(u_cmd),
-            "gait": jnp.zeros((), lg.default_float()),
+            "gait": jnp.asarray(cfg.init_clock, lg.default_float()),
             "ball_obs": dro.ball_local(base[3:7], base[0:3], ball),
             "ball": {"mass": lerp(cfg.ball_mass_factor, u_ball[0]),
                      "drag": lerp(cfg.ball_drag_range, u_ball[1])},
@@ -384,5 +393,6 @@ def make_env(config: DribbleConfig, *, randomize: bool = True) -> Dribble:
     return Dribble(config, randomize=randomize)
 
 
-TASK = TaskSpec(make_env, DribbleConfig)
-"""The registry's entry (`symmrl.envs.registry`): factory, config (eval: the mean return)."""
+TASK = TaskSpec(make_env, DribbleConfig, PROTOCOL)
+"""The registry's entry (`symmrl.envs.registry`): factory, config, eval protocol
+(`symmrl.envs.dribble_eval`)."""

@@ -83,6 +83,15 @@ class DribbleConfig(LeggedConfig):
     """commanded world-frame ball velocity vx, vy ~ U(±this), m/s"""
     min_vel: float = 0.2
     """commands with |v| below this are zeroed"""
+    cmd_vy_sign: int = 0
+    """0: vy ~ U(±vel_range) (training); +1 / −1: vy = ±|vy|, the eval protocol's left and
+    right command sets, mirror images of each other"""
+    eval_cmd: tuple[float, float] | None = None
+    """test mode: a fixed commanded (vx, vy) for every env and the whole episode (never
+    resampled, not zeroed); None: sampled"""
+    init_clock: float = 0.0
+    """gait index (clock phase in [0, 1)) at every episode start; the reference's 0. The
+    mirror image of phase g is g + 0.5"""
     body_height_range: float = 0.05
     """body-height command ~ U(±this), m (observed only)"""
     stance_width_range: tuple[float, float] = (0.0, 0.1)
@@ -156,3 +165,12 @@ class DribbleConfig(LeggedConfig):
     """motor strength and offsets are redrawn every this many steps of an episode (6 s)"""
     reward_scales: DribbleRewards = DribbleRewards()
     """reward scales (reward_scales.<term>=...)"""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.cmd_vy_sign not in (-1, 0, 1):
+            raise ValueError(f"cmd_vy_sign must be one of (-1, 0, 1), got {self.cmd_vy_sign!r}")
+        if not 0.0 <= self.init_clock < 1.0:
+            raise ValueError(f"init_clock must lie in [0, 1), got {self.init_clock!r}")
+        if self.eval_cmd is not None and len(self.eval_cmd) != 2:
+            raise ValueError(f"eval_cmd must be None or (vx, vy), got {self.eval_cmd!r}")

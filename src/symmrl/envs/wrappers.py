@@ -197,12 +197,14 @@ class ObsHistory(Wrapper):
 
     @property
     def symmetry(self) -> MDPSymmetry:
-        """Frame rep tiled ``n`` times; critic: tiled ⊕ extras rep; action unchanged."""
+        """Frame rep tiled ``n`` times; critic: tiled ⊕ extras rep; action and adaptation
+        output unchanged."""
         frame = self.env.obs_spec.rep
         stacked = frame.tile(self.n)
         extras = self.env.critic_extras_spec
         critic = stacked.concat(extras.rep) if extras.terms else stacked
-        return MDPSymmetry(stacked, critic, as_rep(self.env.symmetry.action))
+        inner = self.env.symmetry
+        return MDPSymmetry(stacked, critic, as_rep(inner.action), inner.adaptation)
 
     def _wrap(self, s: State, frames: jax.Array) -> State:
         extras = s.critic_obs[self._frame :]

@@ -41,7 +41,7 @@ class ActorCritic:
       critic: ``critic_obs [..., C] -> value`` (``[..., 1]`` for "mlp", ``[...]`` else).
       symmetry: the env's `MDPSymmetry` (sizes; reps for "equivariant").
       actor_hidden, critic_hidden, activation, init_std, std_param, weight_init,
-        actor_out_scale: as given to the factory.
+        actor_out_scale, adaptation_hidden: as given to the factory.
     """
 
     kind: str
@@ -55,6 +55,7 @@ class ActorCritic:
     std_param: str = "log"
     weight_init: str = "lecun"
     actor_out_scale: float = 1.0
+    adaptation_hidden: tuple[int, ...] = ()
 
     @property
     def obs_size(self) -> int:
@@ -97,18 +98,21 @@ class ActorCritic:
         dense_ac = make_actor_critic(
             "mlp", self.symmetry, self.actor_hidden, self.critic_hidden,
             self.activation, self.init_std, std_param=self.std_param, weight_init=self.weight_init,
-            actor_out_scale=self.actor_out_scale,
+            actor_out_scale=self.actor_out_scale, adaptation_hidden=self.adaptation_hidden,
         )
         if self.kind == "mlp":
             return self, params
-        _, mean_vars = export_dense(
-            self.actor.mean_module(), {"params": params["actor"]["params"]["mean"]}
-        )
+        actor_params = params["actor"]["params"]
+        _, mean_vars = export_dense(self.actor.mean_module(), {"params": actor_params["mean"]})
         orbit, _ = self.actor.action_orbits()
         tied, name = std_param_name(self.std_param, True), std_param_name(self.std_param, False)
-        std = jnp.asarray(np.asarray(params["actor"]["params"][tied])[orbit])
+        std = jnp.asarray(np.asarray(actor_params[tied])[orbit])
         _, critic_vars = export_dense(self.critic, params["critic"])
         actor_vars = {"params": {"mean": mean_vars["params"], name: std}}
+        if self.adaptation_hidden:
+            _, adapt_vars = export_dense(self.actor.adaptation_module(),
+                                         {"params": actor_params["adaptation"]})
+            actor_vars["params"]["adaptation"] = adapt_vars["params"]
         return dense_ac, {"actor": actor_vars, "critic": critic_vars}
 
 
@@ -123,6 +127,7 @@ def make_actor_critic(
     std_param: str = "log",
     weight_init: str = "lecun",
     actor_out_scale: float = 1.0,
+    adaptation_hidden: Sequence[int] = (),
 ) -> ActorCritic:
     """Builds the actor-critic of one kind for an env's symmetry.
 
@@ -140,31 +145,44 @@ def make_actor_critic(
         reference), for every layer of both nets; see `symmrl.nets.INITS`.
       actor_out_scale: multiplies the initial kernel of the actor's mean output layer
         (e.g. 0.01: near-zero initial means).
+      adaptation_hidden: hidden widths of an adaptation module, an MLP of the actor's
+        observation whose output (``symmetry.adaptation``, the representation the task
+        declares) the actor's mean network reads along with the observation; trained end
+        to end. Equivariant for ``"equivariant"``. Empty: none.
 
     Raises:
-      ValueError: for an unknown ``kind``, ``std_param`` or ``weight_init``, or (equivariant) a
-        width not a multiple of |G|.
+      ValueError: for an unknown ``kind``, ``std_param`` or ``weight_init``, (equivariant) a
+        width not a multiple of |G|, or an adaptation module for a task that declares no
+        ``symmetry.adaptation``.
     """
     actor_hidden, critic_hidden = tuple(actor_hidden), tuple(critic_hidden)
+    adaptation_hidden = tuple(adaptation_hidden)
     std_param_name(std_param, False)  # fail now on a bad name
     check_init(weight_init)
+    if adaptation_hidden and symmetry.adaptation is None:
+        raise ValueError("adaptation_hidden is set, but the task declares no adaptation "
+                         "output (MDPSymmetry.adaptation); leave adaptation_hidden empty")
     if kind == "mlp":
+        latent = symmetry.adaptation.size if adaptation_hidden else 0
         actor = MLPPolicy(actor_hidden, symmetry.action.size, activation, init_std, std_param,
-                          weight_init, actor_out_scale)
+                          weight_init, actor_out_scale, adaptation_hidden, latent)
         critic = MLP(critic_hidden, 1, activation, weight_init)
     elif kind == "equivariant":
         actor = EquivariantPolicy(
             symmetry.obs, symmetry.action, actor_hidden, activation, init_std, std_param,
-            weight_init, actor_out_scale,
+            weight_init, actor_out_scale, adaptation_hidden,
+            symmetry.adaptation if adaptation_hidden else None,
         )
         critic = InvariantMLP(symmetry.critic_obs, critic_hidden, activation, weight_init)
         actor.mean_module().reps()  # fail now, not at init, on a bad width
+        if adaptation_hidden:
+            actor.adaptation_module().reps()
         critic.reps()
     else:
         raise ValueError(f"unknown network kind {kind!r}; choose one of: {', '.join(KINDS)}")
     return ActorCritic(
         kind, actor, critic, symmetry, actor_hidden, critic_hidden, activation, init_std,
-        std_param, weight_init, actor_out_scale,
+        std_param, weight_init, actor_out_scale, adaptation_hidden,
     )
 
 
@@ -192,14 +210,23 @@ def param_counts(net: Any, in_size: int | None = None) -> tuple[int, int]:
         return equivariant_counts(net)
     if isinstance(net, EquivariantPolicy):
         free, dense = equivariant_counts(net.mean_module())
+        adapt = net.adaptation_module()
+        if adapt is not None:
+            free, dense = (a + b for a, b in zip((free, dense), equivariant_counts(adapt),
+                                                 strict=True))
         _, n_orbits = net.action_orbits()
         return free + n_orbits, dense + len(net.action_orbits()[0])
     if isinstance(net, (MLP, MLPPolicy)):
         if in_size is None:
             raise ValueError(f"param_counts of a {type(net).__name__} needs in_size")
-        out = net.out_size if isinstance(net, MLP) else net.action_size
-        widths = (in_size, *tuple(net.hidden), out)
-        n = sum(a * b + b for a, b in itertools.pairwise(widths))
-        n += out if isinstance(net, MLPPolicy) else 0
+        dense = lambda widths: sum(a * b + b for a, b in itertools.pairwise(widths))
+        if isinstance(net, MLP):
+            n = dense((in_size, *tuple(net.hidden), net.out_size))
+            return n, n
+        n = net.action_size  # the log-std
+        if net.adaptation_hidden:
+            n += dense((in_size, *tuple(net.adaptation_hidden), net.latent_size))
+            in_size += net.latent_size
+        n += dense((in_size, *tuple(net.hidden), net.action_size))
         return n, n
     raise TypeError(f"param_counts does not know {type(net).__name__}")

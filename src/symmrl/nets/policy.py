@@ -61,6 +61,9 @@ class MLPPolicy(nn.Module):
     Params: ``mean`` (an `MLP`), and ``log_std [A]`` initialised to ``log(init_std)``
     (``std_param="log"``) or ``std [A]`` initialised to ``init_std`` (``"raw"``).
     ``weight_init`` and ``out_scale`` set the mean network's initial weights (`symmrl.nets.MLP`).
+    With ``adaptation_hidden``, an adaptation module ``adaptation`` (an `MLP` obs →
+    ``latent_size``, the same activation and init) feeds the mean network, which reads
+    ``concat(obs, latent)`` (the reference's dribbling actor).
     """
 
     hidden: Sequence[int]
@@ -70,11 +73,18 @@ class MLPPolicy(nn.Module):
     std_param: str = "log"
     weight_init: str = "lecun"
     out_scale: float = 1.0
+    adaptation_hidden: Sequence[int] = ()
+    latent_size: int = 0
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        x = obs
+        if self.adaptation_hidden:
+            latent = MLP(tuple(self.adaptation_hidden), self.latent_size, self.activation,
+                         self.weight_init, name="adaptation")(obs)
+            x = jnp.concatenate([obs, latent], axis=-1)
         mean = MLP(tuple(self.hidden), self.action_size, self.activation, self.weight_init,
-                   self.out_scale, name="mean")(obs)
+                   self.out_scale, name="mean")(x)
         log_std = _std_param(self, self.std_param, self.init_std, self.action_size, False)
         return mean, log_std
 
@@ -85,6 +95,10 @@ class EquivariantPolicy(nn.Module):
     Params: ``mean`` (an `EquivariantMLP` obs_rep → act_rep) and ``log_std_free
     [n_orbits]`` (``std_free`` for ``std_param="raw"``), one per orbit of the action
     coordinates under the group's permutations; σ is tied on orbits under either form.
+    With ``adaptation_hidden``, an equivariant adaptation module ``adaptation``
+    (obs_rep → ``latent_rep``) feeds the mean network, which reads ``concat(obs,
+    latent)`` with the representation obs_rep ⊕ latent_rep, so the mean stays
+    equivariant (the reference's dribbling EMLPs).
     """
 
     obs_rep: Rep | SignedPerm
@@ -95,14 +109,35 @@ class EquivariantPolicy(nn.Module):
     std_param: str = "log"
     weight_init: str = "lecun"
     out_scale: float = 1.0
+    adaptation_hidden: Sequence[int] = ()
+    latent_rep: Rep | SignedPerm | None = None
+
+    @nn.nowrap
+    def mean_in_rep(self) -> Rep | SignedPerm:
+        """The mean network's input representation: obs_rep (⊕ latent_rep)."""
+        if not self.adaptation_hidden:
+            return self.obs_rep
+        rin = as_rep(self.obs_rep)
+        return rin.concat(as_rep(self.latent_rep, rin.group))
 
     @nn.nowrap
     def mean_module(self) -> EquivariantMLP:
         """An unbound copy of the mean network (for counts and the dense export)."""
         return EquivariantMLP(
-            self.obs_rep, self.act_rep, tuple(self.hidden), self.activation, self.weight_init,
-            self.out_scale, parent=None
+            self.mean_in_rep(), self.act_rep, tuple(self.hidden), self.activation,
+            self.weight_init, self.out_scale, parent=None
         )
+
+    @nn.nowrap
+    def adaptation_module(self) -> EquivariantMLP | None:
+        """An unbound copy of the adaptation module (None without one)."""
+        if not self.adaptation_hidden:
+            return None
+        if self.latent_rep is None:
+            raise ValueError("an adaptation module needs latent_rep, the representation of "
+                             "its output")
+        return EquivariantMLP(self.obs_rep, self.latent_rep, tuple(self.adaptation_hidden),
+                              self.activation, self.weight_init, parent=None)
 
     @nn.nowrap
     def action_orbits(self) -> tuple[np.ndarray, int]:
@@ -112,11 +147,17 @@ class EquivariantPolicy(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        x = obs
+        if self.adaptation_hidden:
+            adapt = self.adaptation_module()
+            latent = EquivariantMLP(adapt.in_rep, adapt.out_rep, adapt.hidden, self.activation,
+                                    self.weight_init, name="adaptation")(obs)
+            x = jnp.concatenate([obs, latent], axis=-1)
         net = EquivariantMLP(
-            self.obs_rep, self.act_rep, tuple(self.hidden), self.activation, self.weight_init,
-            self.out_scale, name="mean"
+            self.mean_in_rep(), self.act_rep, tuple(self.hidden), self.activation,
+            self.weight_init, self.out_scale, name="mean"
         )
-        mean = net(obs)
+        mean = net(x)
         orbit, n_orbits = self.action_orbits()
         free = _std_param(self, self.std_param, self.init_std, n_orbits, True)
         return mean, free[jnp.asarray(orbit)]

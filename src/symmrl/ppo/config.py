@@ -110,6 +110,11 @@ class PPOConfig:
     """Actor hidden layer widths."""
     critic_hidden: tuple[int, ...] = (512, 256, 128)
     """Critic hidden layer widths."""
+    adaptation_hidden: tuple[int, ...] = ()
+    """Hidden widths of the actor's adaptation module: an MLP of the actor observation (the
+    history) whose output, with the representation the task declares (dribble: its 6
+    privileged velocities), the actor reads along with the observation; trained end to
+    end, equivariant in eqic (the reference's dribbling actor: [256, 128]). Empty: none."""
     activation: Activation = "elu"
     """Hidden activation."""
     init_std: float = 1.0
@@ -163,6 +168,11 @@ class PPOConfig:
             if not h or any((not isinstance(w, int)) or w < 1 for w in h):
                 raise ValueError(f"{name} must be a non-empty list of positive ints, got {h}")
             object.__setattr__(self, name, h)
+        h = tuple(self.adaptation_hidden)
+        if any((not isinstance(w, int)) or w < 1 for w in h):
+            raise ValueError(f"adaptation_hidden must be a list of positive ints (empty: no "
+                             f"adaptation module), got {h}")
+        object.__setattr__(self, "adaptation_hidden", h)
         _check_choice("lr_schedule", self.lr_schedule, LRSchedule)
         _check_choice("activation", self.activation, Activation)
         _check_choice("permutation", self.permutation, PermutationMode)

@@ -46,13 +46,17 @@ def actor_policy(actor_apply: Callable, obs_stats: RunningStats, obs_clip: float
 
 
 def policy_meta(cfg: Any, trainer: Any) -> dict[str, Any]:
-    """``policy.yaml`` of a `TrainConfig` and its `Trainer`: what rebuilds the actor."""
-    return {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
+    """``policy.yaml`` of a `TrainConfig` and its `Trainer`: what rebuilds the actor
+    (``adaptation_hidden`` only for an actor with an adaptation module)."""
+    meta = {"task": cfg.task, "variant": cfg.variant, "nets": trainer.spec.nets,
             "seeds": cfg.seeds, "seed": cfg.seed, "obs_size": trainer.symmetry.obs.size,
             "action_size": trainer.symmetry.action.size,
             "actor_hidden": list(cfg.ppo.actor_hidden), "activation": cfg.ppo.activation,
             "obs_clip": cfg.ppo.obs_clip, "normalize_obs": cfg.ppo.normalize_obs,
             "std_param": cfg.ppo.std_param, "env": dict(cfg.env)}
+    if cfg.ppo.adaptation_hidden:
+        meta["adaptation_hidden"] = list(cfg.ppo.adaptation_hidden)
+    return meta
 
 
 def save(directory: str, trainer: Any, state: Any, meta: dict[str, Any]) -> None:
@@ -135,7 +139,8 @@ class SavedPolicy:
         meta = self.meta
         hidden = tuple(meta["actor_hidden"])
         ac = make_actor_critic(meta["nets"], symmetry, hidden, hidden, meta["activation"],
-                               std_param=meta.get("std_param", "log"))
+                               std_param=meta.get("std_param", "log"),
+                               adaptation_hidden=tuple(meta.get("adaptation_hidden", ())))
 
         def policy(tree, obs):
             stats = RunningStats(**tree["obs_stats"])

@@ -72,6 +72,7 @@ class Trainer:
             self.spec.nets, self.symmetry, cfg.actor_hidden, cfg.critic_hidden,
             cfg.activation, cfg.init_std, std_param=cfg.std_param,
             weight_init=cfg.weight_init, actor_out_scale=cfg.actor_out_scale,
+            adaptation_hidden=cfg.adaptation_hidden,
         )
         self.group = GroupArrays.from_symmetry(self.symmetry)
         self.tx = optax.chain(
