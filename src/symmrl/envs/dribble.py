@@ -2,7 +2,7 @@
 (SymmLoco branch ``dribbling``, a DribbleBot fork). Registered as ``"dribble"``.
 
 This module holds the task only: the ball (drag, per-step jumps and velocity resets, the
-stale observed position), ground friction, commands, the gait clock, rewards (combined
+stale observed position), the ground tiles' friction, commands, the gait clock, rewards (combined
 "ji22 style", `ji22`), terminations and its info entries. Its config is
 `symmrl.envs.dribble_config`, its observation terms `symmrl.envs.dribble_obs`; the robot
 is the value `GO1`; physics, DR (payload, motor strength and offsets), the delayed PD,
@@ -28,10 +28,11 @@ from symmrl.envs.dribble_obs import EXTRAS_SPEC, FRAME_SPEC
 from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift
 from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.go1 import GO1, ROBOT_FRICTION, THIGH_NAMES
-from symmrl.symmetry import MDPSymmetry, negated, polar_vector
+from symmrl.symmetry import MDPSymmetry, SignedPerm, negated, polar_vector
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "NONPOSITIVE_TERMS", "TASK", "Dribble",
-           "DribbleConfig", "DribbleRewards", "ball_drag", "ji22", "make_env"]
+           "DribbleConfig", "DribbleRewards", "ball_drag", "ji22", "make_env", "tile_index",
+           "tile_mirror"]
 
 BALL_BODY = "ball"
 BALL_MASS = 0.318
@@ -64,7 +65,7 @@ TASK_INFO = InfoSpec((
         InfoTerm("mass", None, "ball mass factor (per env, at creation)"),
         InfoTerm("drag", None, "ball drag coefficient d (redrawn every drag_resample_steps)"),
     )), "the ball's parameters (kept across resets)"),
-    InfoTerm("ground_friction", None, "this episode's ground (tile) friction"),
+    InfoTerm("ground_friction", None, "the friction of the tile under the trunk"),
     InfoTerm("action", GO1.joint_rep, "[12] a_t"),
     InfoTerm("prev_action", GO1.joint_rep, "[12] a_t−1"),
     InfoTerm("target", GO1.joint_rep, "[12] the applied joint targets (last substep)"),
@@ -95,6 +96,19 @@ def ji22(terms: dict[str, jax.Array], nonpositive: tuple[str, ...], scales: dict
     return p * jnp.exp(n / sigma), p, n
 
 
+def tile_mirror(n: int) -> SignedPerm:
+    """The mirror of an ``n x n`` tile grid flattened ``[ix * n + iy]``: iy → n − 1 − iy."""
+    ix, iy = np.divmod(np.arange(n * n), n)
+    return SignedPerm(tuple(int(i) for i in ix * n + (n - 1 - iy)), (1,) * (n * n))
+
+
+def tile_index(xy: jax.Array, n: int, size: float) -> jax.Array:
+    """The flat index of the tile under ``xy [2]`` in the ``n x n`` grid of ``size`` m
+    tiles centred on the origin (the edge tiles extend beyond it)."""
+    i = jnp.clip(jnp.floor(xy / size + n / 2).astype(jnp.int32), 0, n - 1)
+    return i[0] * n + i[1]
+
+
 def _unit(v: jax.Array) -> jax.Array:
     """``v / |v|``, 0 for a zero vector (the reference divides by zero: NaN)."""
     n = jnp.linalg.norm(v)
@@ -120,7 +134,9 @@ class Dribble(lg.LeggedEnv):
 
     def __init__(self, config: DribbleConfig = DribbleConfig(), *, randomize: bool = True):
         super().__init__(GO1, "ball", config, randomize=randomize)
-        self.info_spec = self.legged_info + TASK_INFO
+        n = config.ground_tiles
+        self.info_spec = self.legged_info + TASK_INFO + InfoSpec((InfoTerm(
+            "tiles", tile_mirror(n), f"[{n * n}] the tile frictions, [ix * {n} + iy]"),))
         mj = self.mj_model
         self.ball_body = mj.body(BALL_BODY).id
         jnt = mj.body_jntadr[self.ball_body]
@@ -195,11 +211,12 @@ class Dribble(lg.LeggedEnv):
         at U(±0.5, ±0.5, ±0.3)."""
         k_info, k_dr, k_u = jax.random.split(key, 3)
         cfg, nj = self.config, GO1.num_joints
-        n_task = nj + 3 + 6 + 3 + 3 + 6 + 3 + FRAME_SPEC.size
+        n_tiles = cfg.ground_tiles ** 2
+        n_task = nj + 3 + 6 + 3 + 3 + 6 + 2 + n_tiles + FRAME_SPEC.size
         u = jax.random.uniform(k_u, (self.reset_uniforms + n_task,))
         data, legged, rest = self.reset_state(k_dr, u, GO1.default_pose, cfg.base_z)
         u_q, u_base, u_vel, u_bp, u_bv, u_cmd, u_ball, u_noise = jnp.split(
-            rest, np.cumsum([nj, 3, 6, 3, 3, 6, 3]))
+            rest, np.cumsum([nj, 3, 6, 3, 3, 6, 2 + n_tiles]))
         lo, hi = cfg.joint_scale_range
         q = jnp.asarray(GO1.default_pose) * (lo + (hi - lo) * u_q)
         yaw = cfg.yaw_range * (2 * u_base[2] - 1)
@@ -218,6 +235,7 @@ class Dribble(lg.LeggedEnv):
         lerp = lambda r, x: (r[0] + (r[1] - r[0]) * x if self.randomize else
                              jnp.asarray(0.5 * (r[0] + r[1]), lg.default_float()))
         q0 = jnp.asarray(GO1.default_pose)
+        tiles = jnp.broadcast_to(lerp(cfg.ground_friction, u_ball[2:]), (n_tiles,))
         info = self.info_spec.build({
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32),
             "shared": {"step": jnp.zeros((), jnp.int32)}, "cmd": self._sample_cmd(u_cmd),
@@ -225,7 +243,7 @@ class Dribble(lg.LeggedEnv):
             "ball_obs": dro.ball_local(base[3:7], base[0:3], ball),
             "ball": {"mass": lerp(cfg.ball_mass_factor, u_ball[0]),
                      "drag": lerp(cfg.ball_drag_range, u_ball[1])},
-            "ground_friction": lerp(cfg.ground_friction, u_ball[2]),
+            "ground_friction": tiles[n_tiles // 2], "tiles": tiles,  # spawn: the middle tile
             "action": jnp.zeros(nj), "prev_action": jnp.zeros(nj), "target": q0,
             "prev_target": q0, "last_qvel": jnp.zeros(nj),
         })
@@ -298,6 +316,8 @@ class Dribble(lg.LeggedEnv):
             **info, **sim.info, "key": key, "t": t, "shared": shared, "cmd": cmd,
             "motor": motor, "gait": jnp.mod(info["gait"] + self.dt * cfg.gait_frequency, 1.0),
             "ball_obs": ball_obs, "ball": {**info["ball"], "drag": drag},
+            "ground_friction": info["tiles"][tile_index(base[:2], cfg.ground_tiles,
+                                                        cfg.tile_size)],
             "action": sim.action, "prev_action": info["action"],
             "target": GO1.joint_targets(sim.applied), "prev_target": info["target"],
             "last_qvel": k.qd,

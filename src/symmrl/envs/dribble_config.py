@@ -159,8 +159,14 @@ class DribbleConfig(LeggedConfig):
     ball_obs_prob: float = 0.7
     """per step, the observed ball position updates with this probability (else stale)"""
     ground_friction: tuple[float, float] = GROUND_FRICTION
-    """ground (tile) friction ~ U(range), drawn at every reset; the floor gets PhysX's
-    average with the robot's"""
+    """ground (tile) friction ~ U(range), per tile, drawn at every reset; the floor gets
+    PhysX's average of the robot's and the tile's under the trunk"""
+    ground_tiles: int = 21
+    """tiles per side of the ground's square grid (odd: the spawn is the centre of the
+    middle tile, and the grid mirrors into itself); the reference's 20 x 20; 1: one
+    friction per episode"""
+    tile_size: float = 5.0
+    """tile side, m (beyond the grid the edge tiles extend)"""
     motor_resample_steps: int = 300
     """motor strength and offsets are redrawn every this many steps of an episode (6 s)"""
     reward_scales: DribbleRewards = DribbleRewards()
@@ -172,5 +178,11 @@ class DribbleConfig(LeggedConfig):
             raise ValueError(f"cmd_vy_sign must be one of (-1, 0, 1), got {self.cmd_vy_sign!r}")
         if not 0.0 <= self.init_clock < 1.0:
             raise ValueError(f"init_clock must lie in [0, 1), got {self.init_clock!r}")
+        if not (isinstance(self.ground_tiles, int) and self.ground_tiles >= 1
+                and self.ground_tiles % 2 == 1):
+            raise ValueError(f"ground_tiles must be an odd positive int (1: one tile), got "
+                             f"{self.ground_tiles!r}")
+        if not self.tile_size > 0:
+            raise ValueError(f"tile_size must be > 0, got {self.tile_size!r}")
         if self.eval_cmd is not None and len(self.eval_cmd) != 2:
             raise ValueError(f"eval_cmd must be None or (vx, vy), got {self.eval_cmd!r}")
