@@ -9,9 +9,12 @@
 #   TIME_LIMIT=450 bash benchmarks/gpu_screen.sh benchmarks/screens/FILE.txt
 # TIME_LIMIT: each run's --time-limit (it saves, and a second call on a still-warm machine
 # resumes it up to its --total-steps). RUNS (default /tmp/runs_screen): outside the carried
-# tree, so a later call on the same machine finds the runs. PACK_CHECKPOINTS=1 packs the
-# checkpoints too, so that a run can resume on a fresh machine (carry the unpacked RUNS and
-# point RUNS at it). EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
+# tree, so a later call on the same machine finds the runs. PACK_CHECKPOINTS=1 also packs
+# each run's checkpoints into $OUT/ckpt_NAME.tgz, so that the run can resume on a fresh
+# machine: unpack it into the run folder from screen.tgz, carry that folder and point RUNS
+# at its parent. A file comes back only up to 16 MiB: with the default
+# `--checkpoint-physics integration` one 8192-env stand_turn checkpoint is ~20 MB before
+# compression, so keep `--keep-checkpoints 1` and check `ls -l $OUT`. EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
 set -u
@@ -19,8 +22,14 @@ file=$1
 out=${OUT:-.}
 runs=${RUNS:-/tmp/runs_screen}
 mkdir -p "$runs"
-excl=(--exclude=checkpoints); [ "${PACK_CHECKPOINTS:-0}" = 1 ] && excl=()
-pack() { tar czf "$out/screen.tgz" "${excl[@]}" -C "$(dirname "$runs")" "$(basename "$runs")"; }
+pack() {
+  tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
+  [ "${PACK_CHECKPOINTS:-0}" = 1 ] || return 0
+  for d in "${dirs[@]}"; do
+    [ -d "$d/checkpoints" ] && tar czf "$out/ckpt_$(basename "$d").tgz" -C "$d" checkpoints
+  done
+  return 0
+}
 pids=(); dirs=()
 while IFS= read -r line; do
   [[ -z "${line// }" || "$line" == \#* ]] && continue

@@ -4,6 +4,7 @@ rollouts share one jitted step and the VecEnv tests one jitted rollout."""
 
 import copy
 import math
+import os
 
 import jax
 import jax.numpy as jnp
@@ -572,3 +573,78 @@ def test_mirror_of_a_left_turn_start_is_a_right_turn_start_at_phase_half():
     c_m, c_r, c_r0 = (next_clock_obs(x) for x in (m, r, r0))
     np.testing.assert_allclose(c_m, c_r, atol=1e-6)
     assert float(jnp.abs(c_m - c_r0).max()) > 0.5
+
+
+def _graft(onto: State, source: State) -> State:
+    """``onto`` with the integration state (`INTEGRATION_STATE`) of ``source``'s physics
+    and everything else of ``source`` but the rest of the physics."""
+    from symmrl.ppo.checkpoint import INTEGRATION_STATE
+
+    data = onto.data.replace(**{f: getattr(source.data, f) for f in INTEGRATION_STATE})
+    return source.replace(data=data)
+
+
+def test_a_step_reads_only_the_integration_state_of_the_physics(pure, pure_reset, pure_step):
+    """What a checkpoint with ``physics="integration"`` relies on: the rest of mjx.Data
+    (kinematics, contacts, constraint rows, ...) from another state, here a fresh reset
+    elsewhere, changes nothing of the next steps, bit for bit."""
+    key = jax.random.key(3)
+    s = pure_reset(key)
+    for k in jax.random.split(jax.random.key(4), 6):  # mid-episode: in contact, moving
+        s = pure_step(s, 0.5 * jax.random.normal(k, (pure.action_size,)))
+    other = pure_reset(jax.random.key(99))
+    grafted = _graft(other, s)
+    differs = [f for f in ("xpos", "cvel", "qacc") if not np.array_equal(
+        np.asarray(getattr(s.data, f)), np.asarray(getattr(grafted.data, f)))]
+    assert differs, "the graft must change derived fields, or the test shows nothing"
+    a, b = s, grafted
+    for k in jax.random.split(jax.random.key(5), 3):
+        act = 0.5 * jax.random.normal(k, (pure.action_size,))
+        a, b = pure_step(a, act), pure_step(b, act)
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+            np.testing.assert_array_equal(_np(x), _np(y))
+
+
+def _np(x):
+    return np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                      else x)
+
+
+def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp_path):
+    from symmrl.ppo.checkpoint import INTEGRATION_STATE, Checkpointer, derived_paths
+
+    # (info holds typed PRNG keys, which the train state does not: left out here)
+    # 64 copies, made to differ (orbax compresses), so that the data and not the files'
+    # metadata set the sizes
+    rng = np.random.default_rng(0)
+
+    def batch(x):
+        x = np.stack([np.asarray(x)] * 64)
+        return x + rng.normal(size=x.shape).astype(x.dtype) if x.dtype.kind == "f" else x
+
+    s, target = (jax.tree.map(batch, pure_reset(jax.random.key(k)).replace(info={}))
+                 for k in (1, 2))
+    tree, into = {"env_state": s, "n": jnp.arange(3)}, {"env_state": target, "n": jnp.zeros(3, int)}
+    drop = derived_paths(tree)
+    assert "['env_state'].data.xpos" in drop and "['env_state'].data.qpos" not in drop
+    assert any("_impl" in p for p in drop)
+    sizes = {}
+    for physics in ("integration", "full"):
+        ck = Checkpointer(str(tmp_path / physics), keep=1)
+        ck.save(7, tree, physics=physics)
+        assert ck.physics(7) == physics
+        got = ck.restore(into)
+        ck.close()
+        np.testing.assert_array_equal(got["n"], np.arange(3))
+        for f in ("qpos", "qvel", "ctrl", "qacc_warmstart", "time"):
+            np.testing.assert_array_equal(getattr(got["env_state"].data, f), getattr(s.data, f))
+        # derived fields: the checkpoint's (full) or the target's (integration)
+        want = s if physics == "full" else target
+        np.testing.assert_array_equal(got["env_state"].data.xpos, want.data.xpos)
+        np.testing.assert_array_equal(got["env_state"].obs, s.obs)
+        sizes[physics] = sum(os.path.getsize(os.path.join(d, f))
+                             for d, _, fs in os.walk(tmp_path / physics) for f in fs)
+    assert sizes["integration"] < sizes["full"] / 3, sizes
+    assert "qpos" in INTEGRATION_STATE
+    with pytest.raises(ValueError, match="physics must be one of integration, full"):
+        Checkpointer(str(tmp_path / "x")).save(1, tree, physics="some")

@@ -78,6 +78,7 @@ COMPILE_SECONDS = {("cpu", "stand_turn"): 45, ("gpu", "stand_turn"): 60, ("cpu",
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
+             "checkpoint_physics",
              "updates_per_call", "out", "name", "devices", "distributed", "time_limit",
              "compile_cache")
 OVERRIDABLE = ("ppo.learning_rate",)
@@ -630,7 +631,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 raise TrainingDiverged(msg)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
-                ckpt.save(u, state, to_dict(cfg))
+                ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics)
                 stop.saved = u
             if stop.reason():
                 break
@@ -639,7 +640,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             log.write(f"stopped early ({why}) at update {u}/{total}; continue with "
                       f"--resume {run_dir} (exit code {EXIT_STOPPED})")
         if ckpt.latest_step() != u:
-            ckpt.save(u, state, to_dict(cfg))
+            ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics)
         policy_io.save(os.path.join(run_dir, "policy"), trainer, state,
                        policy_io.policy_meta(cfg, trainer))
     finally:

@@ -30,6 +30,7 @@ PermutationMode = Literal["update", "epoch"]
 StdParam = Literal["log", "raw"]
 WeightInit = Literal["lecun", "torch"]
 AugMode = Literal["minibatch", "reference"]
+CheckpointPhysics = Literal["integration", "full"]
 
 
 class VariantSpec(NamedTuple):
@@ -212,6 +213,10 @@ class TrainConfig:
     """Save a checkpoint every this many updates (and always at the end); 0: only at the end."""
     keep_checkpoints: int = 3
     """How many recent checkpoints to keep."""
+    checkpoint_physics: CheckpointPhysics = "integration"
+    """What a checkpoint keeps of the envs' physics: integration (MuJoCo's integration
+    state, e.g. 20 MB for 8192 stand_turn envs, and the run resumes bit for bit) or full
+    (every mjx.Data field, 12x larger)."""
     time_limit: float = 0.0
     """Wall-clock seconds after which training stops early, saving a checkpoint and the
     policy (--resume continues to total_steps); 0: no limit. SIGTERM / Ctrl-C do the same."""
@@ -242,6 +247,7 @@ class TrainConfig:
             object.__setattr__(self, "env", tuple(sorted(self.env.items())))
         check_fields(self, skip=("env",))  # types: e.g. checkpoint_every=2.5 is refused
         _check_choice("variant", self.variant, Variant)
+        _check_choice("checkpoint_physics", self.checkpoint_physics, CheckpointPhysics)
         for name in ("total_steps", "seeds", "updates_per_call", "keep_checkpoints"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
