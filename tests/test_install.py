@@ -188,10 +188,10 @@ def test_dev_extra_installs_what_the_tests_import():
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"][
         "optional-dependencies"]
     dev = " ".join(extras["dev"])
-    for extra in ("viz", "plot", "gym"):
+    for extra in ("viz", "video", "plot", "gym"):
         assert extra in dev.split("symmrl[")[1], extra
-    for name in ("viz", "plot", "gym", "tb", "cuda12", "all", "brax"):
+    for name in ("viz", "video", "plot", "gym", "tb", "cuda12", "all", "brax"):
         assert name in extras
-    card = ("rerun-sdk", "matplotlib", "gymnasium", "brax", "tensorboard")
+    card = ("rerun-sdk", "imageio-ffmpeg", "matplotlib", "gymnasium", "brax", "tensorboard")
     everything = " ".join(sum(extras.values(), []))
     assert all(p in everything for p in card)

@@ -1,18 +1,31 @@
-"""``python -m symmrl.view``: record a rollout, and its mirror image, for the Rerun viewer.
+"""``python -m symmrl.view``: record a rollout and its mirror image; draw it for the Rerun
+viewer (.rrd), as an MP4 video and as a PNG of traces and paths.
 
 One env acts (a trained policy's mean with ``--run RUN_DIR``, else zero or random
 actions); beside it, a twin starts from ``env.mirror_state`` of the same state and gets
 the mirrored actions ρ_a(a) (or, with ``--twin-policy``, the policy's own action on its
-observation: then the error also tests the policy's equivariance). Both are drawn from the task's own MJCF geoms (boxes,
-spheres, capsules, cylinders; the twin shifted by ``--twin-offset`` metres in x), with
-the reward and the mirror error ``max |obs(twin) − ρ obs(env)|`` as time series. For
-an exactly symmetric env the twin moves as the mirror image and the error stays at
-float32 rounding (about 1e-6) until an episode ends (resets draw fresh keys, so from the
-first episode end on the two are no longer mirror images).
+observation: then the error also tests the policy's equivariance). The mirror error
+``max |obs(twin) − ρ obs(env)|`` is recorded per step. For an exactly symmetric env the
+twin moves as the mirror image and the error stays at float32 rounding (about 1e-6)
+until an episode ends (resets draw fresh keys, so from the first episode end on the two
+are no longer mirror images).
 
   python -m symmrl.view --task stand_turn --steps 250 --out stand_turn.rrd
   python -m symmrl.view --run runs/stand_turn-eqic-s0-... --out eqic.rrd
   rerun stand_turn.rrd          # open the recording
+  python -m symmrl.view --task dribble --mp4 dribble.mp4 --plot dribble.png --out ''
+
+* ``--out`` (.rrd, `symmrl.view_rrd`): every geom MuJoCo renders (`symmrl.view_scene`:
+  planes such as the floor and slope's incline, the robots, door, ball), the twin
+  shifted by ``--twin-offset`` (along x, or y on slope's terrain, which varies along
+  x); the task's command arrows from the base (``command_arrows(info)``: dribble's
+  commanded ball velocity, stand_turn's and slope's heading); reward, done and the
+  mirror error as time series.
+* ``--mp4`` (`symmrl.view_video`): MuJoCo's offscreen renderer, the env's and the twin's
+  panels side by side, the twin's seen by the mirror-image camera.
+* ``--plot`` (`symmrl.view_plot`): the task's ``trace(qpos)`` series against time (door:
+  hinge angle and base x) and a top view of the base's and the task's ``paths(qpos)``
+  (dribble: the ball), the twin's mirrored back onto the env's.
 
 For door the env (side=right, the default) pushes a right door and its twin the mirror
 image, a left door: ``--twin-offset 3 --plot door.png`` draws the two apart and plots
@@ -30,16 +43,24 @@ from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import tyro
 
 from symmrl import cli, compile_cache
+from symmrl._extras import require
+from symmrl.config import merge_overrides
+from symmrl.view_plot import paths, traces, write_plot
+from symmrl.view_rrd import write_rrd
+from symmrl.view_scene import Recording, geom_poses, undrawn
+
+__all__ = ["Recording", "ViewCLI", "geom_poses", "main", "paths", "record", "scene_of",
+           "traces", "twin_shift", "write_plot", "write_rrd"]
 
 
 @dataclasses.dataclass(frozen=True)
 class ViewCLI:
-    """Record a rollout and its mirror-image twin as a Rerun recording (.rrd)."""
+    """Record a rollout and its mirror-image twin: a Rerun recording (.rrd), and
+    optionally an MP4 video and a PNG."""
 
     task: str = "stand_turn"
     """Task (ignored with --run: the run's task is used)."""
@@ -55,20 +76,39 @@ class ViewCLI:
     """Which seed of a multi-seed run acts."""
     randomize: bool = False
     """Keep observation noise, domain randomization and pushes on."""
+    env: tuple[str, ...] = ()
+    """Task overrides KEY=VALUE (values read as YAML; on top of the run's own), e.g.
+    ``--env eval_level=5`` puts slope's envs on its steepest incline."""
     twin: bool = True
     """Also roll out the mirror-image twin."""
     twin_offset: float = 1.0
-    """x offset (m) of the drawn twin, so the two do not overlap."""
+    """Offset (m) of the twin drawn in the .rrd, so the two do not overlap."""
+    twin_axis: Literal["auto", "x", "y"] = "auto"
+    """Axis of --twin-offset; auto: y on terrain that varies along x (slope, where an x
+    offset would lift the twin's incline off the env's), else x."""
     twin_policy: bool = False
     """With --run: the twin acts with the policy on its own observation instead of
     getting ρ_a(a). The mirror error then also measures the policy's equivariance in
     closed loop: it stays at rounding for eqic and grows for ppo/aug."""
     out: str = "rollout.rrd"
-    """Output .rrd file."""
+    """Output .rrd file ('' = none, e.g. with --mp4 alone; then rerun is not needed)."""
+    mp4: str | None = None
+    """Also write an MP4 video here: env and twin side by side (MuJoCo's offscreen
+    renderer; needs an OpenGL backend, EGL or OSMesa, and the video extra)."""
+    video_size: tuple[int, int] = (640, 360)
+    """Width and height of one panel of the video, pixels (even numbers); the video is
+    2 W x H with the twin."""
+    shadows: bool = True
+    """Video: MuJoCo's shadows (--no-shadows renders about 2.7x faster with software
+    OpenGL, e.g. Mesa's llvmpipe)."""
+    camera_distance: float | None = None
+    """Video: the camera's distance from the base, m (default: MuJoCo's free camera, 1.5 x
+    the scene's extent: 1.2 m for stand_turn, 1.5 dribble, 3.75 door, 4.5 slope)."""
     plot: str | None = None
-    """Also write a PNG of the task's traces against time for the env and its twin
-    (door: hinge angle and base x; needs the plot extra). The task's ``trace(qpos)``
-    names them; without one, the base height."""
+    """Also write a PNG: the task's traces against time for the env and its twin
+    (door: hinge angle and base x; the task's ``trace(qpos)``, else the base height)
+    and a top view of the base's and the task's paths (dribble: the ball's), the twin's
+    mirrored back; needs the plot extra."""
     compile_cache: str = compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off)."""
 
@@ -77,27 +117,37 @@ class ViewCLI:
             raise ValueError(f"steps must be >= 1, got {self.steps}")
         if self.twin_policy and (self.run is None or not self.twin):
             raise ValueError("--twin-policy needs --run (a policy) and the twin")
+        w, h = self.video_size
+        if min(w, h) < 16 or w % 2 or h % 2:
+            raise ValueError(f"--video-size must be two even numbers >= 16 (W H), got {w} {h}")
+        if self.camera_distance is not None and not self.camera_distance > 0:
+            raise ValueError(f"--camera-distance must be > 0, got {self.camera_distance}")
+        if self.mp4 is not None and not self.mp4.lower().endswith(".mp4"):
+            raise ValueError(f"--mp4 must name a .mp4 file, got {self.mp4!r}")
+        if not self.out and not self.mp4 and not self.plot:
+            raise ValueError("nothing to write: --out '' needs --mp4 or --plot")
 
 
-@dataclasses.dataclass
-class Recording:
-    """A recorded rollout: ``qpos [T, E, nq]`` (E = 1, or 2 with the twin), ``reward
-    [T, E]``, ``done [T, E]`` and ``mirror_error [T]`` (zeros without the twin)."""
+def twin_shift(pure: Any, args: ViewCLI) -> np.ndarray:
+    """``[3]`` the offset (m) the twin is drawn with in the .rrd (`ViewCLI.twin_axis`)."""
+    axis = args.twin_axis
+    if axis == "auto":
+        axis = "y" if getattr(pure, "flat_terrain", True) is False else "x"
+    out = np.zeros(3)
+    out["xy".index(axis)] = args.twin_offset
+    return out
 
-    qpos: np.ndarray
-    reward: np.ndarray
-    done: np.ndarray
-    mirror_error: np.ndarray
-    dt: float
-    mocap_pos: np.ndarray | None = None
-    """``[T, E, nmocap, 3]`` mocap body positions (e.g. the door's root), if any"""
-    mocap_quat: np.ndarray | None = None
 
-    def first_episode(self) -> int:
-        """Steps recorded before the env's first episode end (at least 1). The end step
-        itself is excluded: it already shows the reset, which is not mirrored."""
-        ends = np.flatnonzero(self.done[:, 0] > 0)
-        return max(int(ends[0]), 1) if len(ends) else len(self.done)
+def scene_of(pure: Any, info: dict) -> tuple[tuple, dict]:
+    """What an env's ``info`` adds to the drawing: ``((geom_pos [G, 3], geom_quat [G, 4])
+    of its own model, or () without ``pure.model``; {name: [3]} of the task's
+    ``command_arrows``, or {})``."""
+    geoms = ()
+    if hasattr(pure, "model"):
+        m = pure.model(info)
+        geoms = (jnp.asarray(m.geom_pos), jnp.asarray(m.geom_quat))
+    arrows = pure.command_arrows(info) if hasattr(pure, "command_arrows") else {}
+    return geoms, arrows
 
 
 def record(args: ViewCLI) -> tuple[Any, Recording]:
@@ -112,6 +162,7 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
         policy = load(args.run)
         task, overrides = policy.task, policy.env_overrides
         tree = policy.seed_params(args.seed_index)
+    overrides = merge_overrides(overrides, cli.parse_overrides(args.env))
     n = 2 if args.twin else 1
     env = make(task, num_envs=n, randomize=args.randomize, **overrides)
     pure = env.unwrapped
@@ -144,173 +195,68 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
             err = (jnp.max(jnp.abs(s.obs[1] - sym.obs(s.obs[0]))) if args.twin
                    else jnp.zeros(()))
             done = jnp.maximum(s.terminated, s.truncated)
-            return s, (s.data.qpos, s.reward, done, err, s.data.mocap_pos, s.data.mocap_quat)
+            return s, (s.data.qpos, s.reward, done, err, s.data.mocap_pos, s.data.mocap_quat,
+                       jax.vmap(lambda i: scene_of(pure, i))(s.info))
 
         _, out = jax.lax.scan(step, s, jax.random.split(k_act, args.steps))
         return out
 
-    qpos, reward, done, err, mpos, mquat = jax.device_get(
+    qpos, reward, done, err, mpos, mquat, (geoms, arrows) = jax.device_get(
         jax.jit(go)(jax.random.PRNGKey(args.seed)))
     mocap = pure.mj_model.nmocap > 0
     rec = Recording(np.asarray(qpos), np.asarray(reward), np.asarray(done),
                     np.asarray(err), float(getattr(pure, "dt", 0.02)),
-                    np.asarray(mpos) if mocap else None, np.asarray(mquat) if mocap else None)
+                    np.asarray(mpos) if mocap else None, np.asarray(mquat) if mocap else None,
+                    *(np.asarray(g) for g in geoms or (None, None)),
+                    arrows={k: np.asarray(v) for k, v in arrows.items()})
     return pure, rec
-
-
-_SHAPES = {
-    mujoco.mjtGeom.mjGEOM_BOX: "boxes",
-    mujoco.mjtGeom.mjGEOM_SPHERE: "spheres",
-    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsules",
-    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinders",
-    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoids",
-}
-
-
-def geom_poses(model: mujoco.MjModel, qpos: np.ndarray, data: mujoco.MjData | None = None,
-               mocap_pos: np.ndarray | None = None,
-               mocap_quat: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """World positions ``[G, 3]`` and rotation matrices ``[G, 3, 3]`` of every geom at
-    ``qpos`` and the mocap poses (MuJoCo forward kinematics on the CPU; ``data``:
-    scratch to reuse)."""
-    data = mujoco.MjData(model) if data is None else data
-    data.qpos[:] = qpos
-    if mocap_pos is not None:
-        data.mocap_pos[:], data.mocap_quat[:] = mocap_pos, mocap_quat
-    mujoco.mj_kinematics(model, data)
-    return data.geom_xpos.copy(), data.geom_xmat.reshape(-1, 3, 3).copy()
-
-
-def _quat_xyzw(mats: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(mats), 4))
-    for i, m in enumerate(mats):
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, m.reshape(-1))
-        out[i] = [q[1], q[2], q[3], q[0]]  # MuJoCo wxyz -> Rerun xyzw
-    return out
-
-
-def _drawable(model: mujoco.MjModel) -> dict[str, np.ndarray]:
-    """``{shape name: geom ids}`` of the model's visible geoms of each drawn type."""
-    groups = {name: np.flatnonzero((model.geom_type == gtype) & (model.geom_rgba[:, 3] > 0))
-              for gtype, name in _SHAPES.items()}
-    return {name: ids for name, ids in groups.items() if len(ids)}
-
-
-def _geom_archetypes(model: mujoco.MjModel, groups: dict[str, np.ndarray], pos: np.ndarray,
-                     mats: np.ndarray):
-    """``{name: rerun archetype}`` of the ``groups`` (`_drawable`) at the given poses."""
-    rr = _rerun()
-    out = {}
-    for name, ids in groups.items():
-        size, p, r = model.geom_size[ids], pos[ids], mats[ids]
-        quats = [rr.Quaternion(xyzw=q) for q in _quat_xyzw(r)]
-        colors = (np.clip(model.geom_rgba[ids], 0, 1) * 255).astype(np.uint8)
-        if name == "boxes":
-            arch = rr.Boxes3D(half_sizes=size, centers=p, quaternions=quats, colors=colors,
-                              fill_mode="solid")
-        elif name in ("spheres", "ellipsoids"):
-            half = np.repeat(size[:, :1], 3, 1) if name == "spheres" else size
-            arch = rr.Ellipsoids3D(half_sizes=half, centers=p, quaternions=quats, colors=colors,
-                                   fill_mode="solid")
-        elif name == "capsules":  # Rerun: from the translation along +z; MuJoCo: centred
-            start = p - r[:, :, 2] * size[:, 1:2]
-            arch = rr.Capsules3D(lengths=2 * size[:, 1], radii=size[:, 0], translations=start,
-                                 quaternions=quats, colors=colors)
-        else:
-            arch = rr.Cylinders3D(lengths=2 * size[:, 1], radii=size[:, 0], centers=p,
-                                  quaternions=quats, colors=colors, fill_mode="solid")
-        out[name] = arch
-    return out
-
-
-def write_rrd(model: mujoco.MjModel, rec: Recording, path: str, twin_offset: float = 1.0,
-              progress: bool = True) -> None:
-    """Writes the recording to ``path``: ``world/env/<shape>``, ``world/twin/<shape>``,
-    ``reward/<env|twin>`` and ``mirror_error`` on the ``step`` and ``time`` timelines."""
-    from tqdm import tqdm
-
-    rr = _rerun()
-
-    stream = rr.RecordingStream("symmrl_view")
-    stream.save(path)
-    T, E = rec.reward.shape
-    names = ["env", "twin"][:E]
-    stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    groups, scratch = _drawable(model), mujoco.MjData(model)
-    for t in tqdm(range(T), desc="rerun", disable=not progress):
-        stream.set_time("step", sequence=t)
-        stream.set_time("time", duration=t * rec.dt)
-        for e, who in enumerate(names):
-            mocap = ((rec.mocap_pos[t, e], rec.mocap_quat[t, e]) if rec.mocap_pos is not None
-                     else (None, None))
-            pos, mats = geom_poses(model, rec.qpos[t, e], scratch, *mocap)
-            if who == "twin":
-                pos = pos + np.array([twin_offset, 0.0, 0.0])
-            for shape, arch in _geom_archetypes(model, groups, pos, mats).items():
-                stream.log(f"world/{who}/{shape}", arch)
-            stream.log(f"reward/{who}", rr.Scalars(float(rec.reward[t, e])))
-            stream.log(f"done/{who}", rr.Scalars(float(rec.done[t, e])))
-        if E == 2:
-            stream.log("mirror_error", rr.Scalars(float(rec.mirror_error[t])))
-    stream.flush()
-
-
-def traces(pure: Any, rec: Recording) -> dict[str, np.ndarray]:
-    """``{name: [T, E]}``: the task's ``trace(qpos)`` series, else the base height."""
-    if hasattr(pure, "trace"):
-        return {k: np.asarray(v) for k, v in pure.trace(rec.qpos).items()}
-    return {"base height, m": rec.qpos[..., 2]}
-
-
-def write_plot(pure: Any, rec: Recording, path: str, labels=("env", "twin")) -> None:
-    """A PNG of `traces` against time, one panel per series, env and twin as lines."""
-    from symmrl._extras import require
-
-    matplotlib = require("matplotlib", "plot")
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    series = traces(pure, rec)
-    t = np.arange(rec.qpos.shape[0]) * rec.dt
-    fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.6 * len(series)), sharex=True,
-                             squeeze=False)
-    for ax, (name, v) in zip(axes[:, 0], series.items()):
-        for e in range(v.shape[1]):
-            ax.plot(t, v[:, e], label=labels[e], lw=1.5, ls="-" if e == 0 else "--")
-        ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend()
-    axes[-1, 0].set_xlabel("time, s")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _rerun():
-    """The rerun module (pip install 'symmrl[viz]')."""
-    from symmrl._extras import require
-
-    return require("rerun", "viz")
 
 
 def _record(argv):
     args = tyro.cli(ViewCLI, args=argv)
-    _rerun()  # before the rollout: a missing extra is said at once
+    backend = None
+    if args.out:
+        require("rerun", "viz")  # before the rollout: a missing extra or backend is said at once
+    if args.mp4:
+        from symmrl import view_video
+
+        require("imageio_ffmpeg", "video")
+        backend = view_video.gl_backend()
     compile_cache.enable(args.compile_cache)
-    return (args, *record(args))
+    return (args, backend, *record(args))
+
+
+def _write_mp4(pure, rec: Recording, args: ViewCLI, backend: str) -> None:
+    from tqdm import tqdm
+
+    from symmrl import view_video
+
+    w, h = args.video_size
+    frames = tqdm(view_video.render_frames(
+        pure.mj_model, rec, w, h, shadows=args.shadows, distance=args.camera_distance), total=len(rec.qpos),
+                  desc="mp4")
+    n = view_video.write_mp4(args.mp4, frames, fps=1.0 / rec.dt)
+    print(f"wrote {args.mp4} ({n} frames, {w * rec.qpos.shape[1]}x{h} at {1 / rec.dt:g} "
+          f"fps; MUJOCO_GL={backend or '(default)'})")
 
 
 def main(argv: list[str] | None = None) -> int:
+    from symmrl.view_video import NoGLBackend
+
     try:
         out, code = cli.call(_record, argv)
-    except ImportError as e:
+    except (ImportError, NoGLBackend) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     if code is not None:
         return code
-    args, pure, rec = out
-    write_rrd(pure.mj_model, rec, args.out, args.twin_offset)
+    args, backend, pure, rec = out
+    if args.out:
+        write_rrd(pure.mj_model, rec, args.out, twin_shift(pure, args))
+        if skipped := undrawn(pure.mj_model):
+            print(f"not drawn in the .rrd (the video shows them): {skipped}")
+    if args.mp4:
+        _write_mp4(pure, rec, args, backend)
     if args.plot:
         write_plot(pure, rec, args.plot)
         print(f"wrote {args.plot}")
@@ -318,8 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.twin:
         print(f"mirror error (max |obs(twin) - rho obs(env)|) over the first episode "
               f"({upto} steps): {float(np.max(rec.mirror_error[:upto])):.2e}")
-    print(f"mean reward {float(rec.reward[:, 0].mean()):.4f}; wrote {args.out} "
-          f"(open with: rerun {args.out})")
+    wrote = f"; wrote {args.out} (open with: rerun {args.out})" if args.out else ""
+    print(f"mean reward {float(rec.reward[:, 0].mean()):.4f}{wrote}")
     return 0
 
 

@@ -376,6 +376,18 @@ class Dribble(lg.LeggedEnv):
         return {name: v * scales[name] * dt for name, v in raw.items()}
 
 
+    # ------------------------------------------------------------------ viewer
+    def command_arrows(self, info: dict) -> dict[str, jax.Array]:
+        """World-frame vectors ``[3]`` that ``symmrl.view`` draws from the base: the
+        commanded ball velocity (1 m per m/s)."""
+        c = info["cmd"]
+        return {"ball velocity": jnp.stack([c["vx"], c["vy"], jnp.zeros_like(c["vx"])])}
+
+    def paths(self, qpos) -> dict[str, jax.Array]:
+        """World xy ``[..., 2]`` from ``qpos [..., nq]`` that ``symmrl.view --plot`` draws
+        in its top view beside the base's: the ball's."""
+        return {"ball": qpos[..., self.ball_qpos:self.ball_qpos + 2]}
+
 _METRICS = ("ji22/pos", "ji22/neg", "eval/ball_vel_error", "eval/ball_distance")
 
 

@@ -72,6 +72,10 @@ _END_KEYS = tuple(f"{EPISODE_END}{n}" for n in (
 """How an episode ended, read at its last step (`StandTurn._end_metrics`)."""
 
 
+HEADING_ARROW = 0.5
+"""m: the length of the heading arrow `symmrl.view` draws (`StandTurn.command_arrows`)."""
+
+
 class StandTurn(lg.LeggedEnv):
     """Stand up on the rear legs and turn to the commanded heading (pure, unbatched)."""
 
@@ -131,6 +135,12 @@ class StandTurn(lg.LeggedEnv):
         v = cmd_range[0::2] + u * (cmd_range[1::2] - cmd_range[0::2])
         # the reference discretizes vx only (``commands[:, 0:1]``); vy stays continuous
         return {"vx": jnp.round(v[0] * 10.0) / 10.0, "vy": v[1]}
+
+    def command_arrows(self, info: dict) -> dict[str, jax.Array]:
+        """World-frame vectors ``[3]`` that ``symmrl.view`` draws from the base: the
+        commanded heading, `HEADING_ARROW` m long (a mirror twin's is its mirror image)."""
+        h = info["cmd"]["heading"]
+        return {"heading": HEADING_ARROW * jnp.stack([jnp.cos(h), jnp.sin(h), jnp.zeros_like(h)])}
 
     # ------------------------------------------------------------------ observation
     def observe(self, data, info) -> tuple[jax.Array, jax.Array]:
