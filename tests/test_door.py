@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from physics_state import assert_steps_read_only_the_integration_state
 
 import symmrl.envs as E
 from symmrl.envs import door_eval as de
@@ -392,3 +393,13 @@ def test_train_cli_smoke_door_eqic(tmp_path):
                     "--env", "episode_length=20"]) == 0
     res = json.loads((run / "eval.json").read_text())
     assert {"right", "left", "summary"} <= set(res["summary"])
+
+
+def test_a_step_reads_only_the_integration_state_of_the_physics(env, reset, step):
+    """With DR and the door (a mocap-free hinge body) in contact: what a checkpoint with
+    ``physics="integration"`` keeps is all the next steps read (tests/physics_state.py)."""
+    ka, kb = jax.random.split(jax.random.PRNGKey(21))
+    acts = 0.5 * jax.random.normal(kb, (6, 12))
+    s, _ = _roll(step, reset(ka), acts[:3])
+    assert_steps_read_only_the_integration_state(step, s, reset(jax.random.PRNGKey(5)),
+                                                 acts[3:])

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from physics_state import assert_steps_read_only_the_integration_state
 
 import symmrl.envs as E
 from symmrl.envs import dribble as dr
@@ -292,6 +293,9 @@ def test_mirrored_rollouts_with_the_ball_stay_mirrored(env):
     np.testing.assert_array_equal(mtraj.terminated, traj.terminated)
     bq = env.ball_qpos
     np.testing.assert_allclose(mtraj.data.qpos[:, bq + 1], -traj.data.qpos[:, bq + 1], atol=1e-4)
+    # with the ball's drag (xfrc_applied): a checkpoint's integration state is all a step
+    # reads of the physics (tests/physics_state.py)
+    assert_steps_read_only_the_integration_state(step, s, jax.jit(env.reset)(kb), acts[5:8])
 
 
 @pytest.mark.slow

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from physics_state import assert_steps_read_only_the_integration_state
 
 import symmrl.envs as E
 from symmrl.envs import slope_terrain as T
@@ -403,3 +404,15 @@ def test_slope_cli_smoke(tmp_path):
     assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
     res = json.loads((run / "eval.json").read_text())
     assert set(res["summary"]) == {"original", "mirrored", "rsi"}
+
+
+def test_a_step_reads_only_the_integration_state_of_the_physics(slope, slope_reset,
+                                                                 slope_step):
+    """On the incline (level 5): what a checkpoint with ``physics="integration"`` keeps
+    is all the next steps read (tests/physics_state.py)."""
+    s = _on_tile(slope_reset(jax.random.PRNGKey(2)), 5, 0, x=4.0, y=0.6)
+    acts = 0.5 * jax.random.normal(jax.random.PRNGKey(3), (5, slope.action_size))
+    for a in acts[:2]:
+        s = slope_step(s, a)
+    assert_steps_read_only_the_integration_state(slope_step, s,
+                                                 slope_reset(jax.random.PRNGKey(9)), acts[2:])

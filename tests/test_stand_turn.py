@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
+from physics_state import assert_steps_read_only_the_integration_state
 
 import symmrl.envs as E
 from symmrl.envs import legged as lg
@@ -575,39 +576,16 @@ def test_mirror_of_a_left_turn_start_is_a_right_turn_start_at_phase_half():
     assert float(jnp.abs(c_m - c_r0).max()) > 0.5
 
 
-def _graft(onto: State, source: State) -> State:
-    """``onto`` with the integration state (`INTEGRATION_STATE`) of ``source``'s physics
-    and everything else of ``source`` but the rest of the physics."""
-    from symmrl.ppo.checkpoint import INTEGRATION_STATE
-
-    data = onto.data.replace(**{f: getattr(source.data, f) for f in INTEGRATION_STATE})
-    return source.replace(data=data)
-
-
 def test_a_step_reads_only_the_integration_state_of_the_physics(pure, pure_reset, pure_step):
     """What a checkpoint with ``physics="integration"`` relies on: the rest of mjx.Data
     (kinematics, contacts, constraint rows, ...) from another state, here a fresh reset
     elsewhere, changes nothing of the next steps, bit for bit."""
-    key = jax.random.key(3)
-    s = pure_reset(key)
+    s = pure_reset(jax.random.key(3))
     for k in jax.random.split(jax.random.key(4), 6):  # mid-episode: in contact, moving
         s = pure_step(s, 0.5 * jax.random.normal(k, (pure.action_size,)))
-    other = pure_reset(jax.random.key(99))
-    grafted = _graft(other, s)
-    differs = [f for f in ("xpos", "cvel", "qacc") if not np.array_equal(
-        np.asarray(getattr(s.data, f)), np.asarray(getattr(grafted.data, f)))]
-    assert differs, "the graft must change derived fields, or the test shows nothing"
-    a, b = s, grafted
-    for k in jax.random.split(jax.random.key(5), 3):
-        act = 0.5 * jax.random.normal(k, (pure.action_size,))
-        a, b = pure_step(a, act), pure_step(b, act)
-        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
-            np.testing.assert_array_equal(_np(x), _np(y))
-
-
-def _np(x):
-    return np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-                      else x)
+    acts = 0.5 * jax.random.normal(jax.random.key(5), (3, pure.action_size))
+    assert_steps_read_only_the_integration_state(pure_step, s, pure_reset(jax.random.key(99)),
+                                                 acts)
 
 
 def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp_path):
