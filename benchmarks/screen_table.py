@@ -1,5 +1,8 @@
 """Prints one line per run directory under RUNS: the last logged row of its metrics.csv,
 plus when the robot first rose (env/eval/upright > 0.02) and the best upright fraction.
+The columns are training metrics and, for the tasks of the runs, the evaluation's
+headline (`EvalProtocol.headline`, e.g. stand_turn's heading errors, door's success
+rates), each its latest logged value.
 
   python benchmarks/screen_table.py /tmp/runs_screen [--metrics episode/length ...]
 
@@ -15,9 +18,24 @@ import glob
 import math
 import os
 
-DEFAULT = ("episode/length", "episode/return", "env/eval/upright", "env/eval/heading_error",
-           "eval/left/heading_error", "eval/right/heading_error", "eval/left/upright_frac",
-           "policy/std", "loss/approx_kl", "opt/learning_rate", "obs/clip_fraction_max", "sps")
+TRAINING = ("episode/length", "episode/return", "env/eval/upright", "policy/std",
+            "loss/approx_kl", "opt/learning_rate", "obs/clip_fraction_max", "sps")
+"""The training columns; the evaluation's come from each run's task (`headline`)."""
+
+
+def headline(run: str) -> list[str]:
+    """``eval/<name>`` of the run's task's `EvalProtocol.headline` (none if the task or
+    symmrl cannot be read)."""
+    try:
+        import yaml
+
+        from symmrl.envs import registry
+
+        with open(os.path.join(run, "config.yaml")) as f:
+            task = yaml.safe_load(f)["task"]
+        return [f"eval/{h}" for h in registry.protocol(task).headline]
+    except Exception:  # noqa: BLE001 - a table without those columns, not an error
+        return []
 
 
 def _f(x: str) -> float:
@@ -51,11 +69,17 @@ def summary(run: str, metrics) -> list[str]:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs")
-    p.add_argument("--metrics", nargs="+", default=list(DEFAULT))
+    p.add_argument("--metrics", nargs="+", default=None,
+                   help="columns (default: training metrics and each task's eval headline)")
     a = p.parse_args()
-    head = ["run", "steps", "rose at", "best upright", *a.metrics]
-    lines = [summary(r, a.metrics) for r in sorted(glob.glob(os.path.join(a.runs, "*")))
-             if os.path.isdir(r)]
+    runs = [r for r in sorted(glob.glob(os.path.join(a.runs, "*"))) if os.path.isdir(r)]
+    metrics = a.metrics
+    if metrics is None:
+        metrics = list(TRAINING)
+        for r in runs:
+            metrics += [m for m in headline(r) if m not in metrics]
+    head = ["run", "steps", "rose at", "best upright", *metrics]
+    lines = [summary(r, metrics) for r in runs]
     print("| " + " | ".join(head) + " |")
     for ln in lines:
         print("| " + " | ".join(ln) + " |")

@@ -169,3 +169,34 @@ def test_train_evaluator_logs_eval_columns(tmp_path):
     filled = [int(r["update"]) for r in rows if r["eval/all/return"] != ""]
     assert filled == [1, 4], filled  # the first host call, then every 4 updates
     assert float(rows[3]["eval/all/return"]) > 0
+
+
+def test_every_headline_names_a_metric_of_its_protocol():
+    """A task's `EvalProtocol.headline` (what training prints at each evaluation) names
+    metrics its evaluation gives: a typo would silently print nothing."""
+    from symmrl.envs import registry
+
+    for task in registry.names():
+        proto = registry.protocol(task)
+        names = proto.metric_names()
+        missing = [h for h in proto.headline if h not in names]
+        assert not missing, f"{task}: headline {missing} not in {names}"
+        assert proto.shown(names), f"{task}: nothing would be printed"
+    door = registry.protocol("door")
+    assert door.shown(["left/sr", "summary/mean_sr", "left/base_x"]) == ("left/sr",
+                                                                         "summary/mean_sr")
+    assert registry.protocol("probe").shown(["all/return", "all/episodes"]) == ("all/return",)
+
+
+def test_logger_prints_the_shown_evaluation_metrics_only(tmp_path):
+    from symmrl.ppo.logging import RunLogger
+
+    lines = []
+    log = RunLogger(str(tmp_path), total_updates=2, steps_per_update=10, seeds=1,
+                    progress=False, extra_fields=("eval/a/x", "eval/a/y"),
+                    extra_shown=("eval/a/y",))
+    log.write = lines.append
+    log.log_updates(0, {"episode/return": np.array([1.0])},
+                    {"eval/a/x": np.array([3.0]), "eval/a/y": np.array([4.0])})
+    log.close()
+    assert lines[-1] == "eval at update 1: a/y 4"

@@ -582,7 +582,8 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
         total = cfg.num_updates
         evaluator = train_evaluator(cfg, trainer)
         log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress,
-                        extra_fields=evaluator.names if evaluator else ())
+                        extra_fields=evaluator.names if evaluator else (),
+                        extra_shown=evaluator.shown if evaluator else None)
         platform = mesh.devices.flat[0].platform
         log.write(f"run dir {run_dir}: {cfg.task} / {cfg.variant}, {cfg.seeds} seed(s), "
                   f"updates {start}->{total}, {mesh.devices.size} {platform} device(s)")

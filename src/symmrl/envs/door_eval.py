@@ -95,5 +95,7 @@ def combine(s: DoorEval, per: Mapping[str, Mapping[str, float]]) -> dict[str, di
 PROTOCOL = EvalProtocol(
     conditions=conditions, reduce=reduce, metrics=METRICS,
     mirror_pairs=(("right", "left"), ("ood_right", "ood_left")),
-    rsi_keys=("sr", "door_angle", "base_x"), settings=DoorEval, notes=NOTES, combine=combine)
+    rsi_keys=("sr", "door_angle", "base_x"), settings=DoorEval, notes=NOTES, combine=combine,
+    headline=("right/sr", "right/door_angle", "left/sr", "ood_right/sr", "summary/mean_sr",
+              "summary/rsi", "summary/ood_mean_sr"))
 """The door task's protocol (`symmrl.envs.registry.TaskSpec`)."""

@@ -110,4 +110,6 @@ def combine(s: DribbleEval, res: Mapping[str, Mapping[str, float]]) -> dict[str,
 
 PROTOCOL = EvalProtocol(
     conditions=conditions, reduce=reduce, metrics=METRICS, mirror_pairs=(("left", "right"),),
-    rsi_keys=RSI_KEYS, settings=DribbleEval, notes=NOTES, combine=combine)
+    rsi_keys=RSI_KEYS, settings=DribbleEval, notes=NOTES, combine=combine,
+    headline=("all/return", "all/ball_vel_error", "left/return", "right/return",
+              "rsi/return"))

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -83,6 +83,10 @@ class EvalProtocol:
       combine: ``(settings, {condition: reduced metrics}) -> {row: {metric: value}}``, rows
         computed from several conditions of one seed (e.g. a mean over two sides); None:
         none.
+      headline: the ``"<condition>/<metric>"`` names that say how training goes, shown on
+        the console at each evaluation during training (`symmrl.train --eval-every`) and
+        as columns of ``benchmarks/screen_table.py``; empty: every ``return`` and ``rsi``
+        row.
     """
 
     conditions: Conditions
@@ -93,6 +97,14 @@ class EvalProtocol:
     settings: type = NoSettings
     notes: Mapping[str, str] = dataclasses.field(default_factory=dict)
     combine: Combine | None = None
+    headline: tuple[str, ...] = ()
+
+    def shown(self, names: Sequence[str]) -> tuple[str, ...]:
+        """Of ``names`` (``"<condition>/<metric>"``, in their order), those in `headline`;
+        without one, those of a ``return`` metric or an ``rsi`` row."""
+        if self.headline:
+            return tuple(n for n in names if n in self.headline)
+        return tuple(n for n in names if n.endswith("/return") or n.startswith("rsi"))
 
     def rsi_row(self, a: str, b: str) -> str:
         """The summary row of the mirror pair ``(a, b)``."""

@@ -103,4 +103,5 @@ PROTOCOL = EvalProtocol(
     conditions=conditions, reduce=reduce, metrics=METRICS,
     mirror_pairs=(("original", "mirrored"),),
     rsi_keys=("vel_error", "distance", "success", "pos_energy_per_m"), settings=SlopeEval,
-    notes=NOTES)
+    notes=NOTES, headline=("original/vel_error", "original/success", "original/survival_s",
+                           "mirrored/vel_error", "rsi/vel_error"))

@@ -100,4 +100,5 @@ def reduce(s: StandTurnEval, rec: EpisodeRecords, idx: Mapping[str, int],
 PROTOCOL = EvalProtocol(
     conditions=conditions, reduce=reduce, metrics=METRICS, mirror_pairs=(("left", "right"),),
     rsi_keys=("heading_error", "heading_error_all", "cot"), settings=StandTurnEval,
-    notes=NOTES)
+    notes=NOTES, headline=("left/heading_error", "left/upright_frac", "right/heading_error",
+                           "right/upright_frac", "rsi/heading_error"))

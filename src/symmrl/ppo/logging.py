@@ -32,9 +32,11 @@ class RunLogger:
 
     def __init__(self, run_dir: str, total_updates: int, steps_per_update: int, seeds: int,
                  start_update: int = 0, progress: bool = True, print_every: int = 1,
-                 clock: Callable[[], float] = time.monotonic, extra_fields: tuple = ()):
+                 clock: Callable[[], float] = time.monotonic, extra_fields: tuple = (),
+                 extra_shown: tuple | None = None):
         self.run_dir, self.seeds = run_dir, seeds
         self.extra_fields = tuple(extra_fields)
+        self.extra_shown = None if extra_shown is None else tuple(extra_shown)
         self._clock = clock
         self.total, self.steps_per_update = total_updates, steps_per_update
         self.print_every = print_every
@@ -130,9 +132,9 @@ class RunLogger:
                 "physics state (the fraction of env steps, per update); check the task "
                 "settings (e.g. push_vel, dt, gains) - training on such resets is unreliable")
         if extra:
+            keep = self.extra_shown if self.extra_shown is not None else tuple(extra)
             shown = [f"{key[5:]} {np.nanmean(v):.4g}" for key, v in extra.items()
-                     if key.endswith(("heading_error", "return", "upright_frac"))
-                     and np.isfinite(v).any()]
+                     if key in keep and np.isfinite(v).any()]
             self.write(f"eval at update {first_update + k}: " + " | ".join(shown))
         return last
 
