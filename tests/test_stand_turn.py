@@ -580,18 +580,17 @@ def test_a_step_reads_only_the_integration_state_of_the_physics(pure, pure_reset
     """What a checkpoint with ``physics="integration"`` relies on: the rest of mjx.Data
     (kinematics, contacts, constraint rows, ...) from another state, here a fresh reset
     elsewhere, changes nothing of the next steps, bit for bit."""
-    s = pure_reset(jax.random.key(3))
-    for k in jax.random.split(jax.random.key(4), 6):  # mid-episode: in contact, moving
+    s = pure_reset(jax.random.PRNGKey(3))
+    for k in jax.random.split(jax.random.PRNGKey(4), 6):  # mid-episode: in contact, moving
         s = pure_step(s, 0.5 * jax.random.normal(k, (pure.action_size,)))
-    acts = 0.5 * jax.random.normal(jax.random.key(5), (3, pure.action_size))
-    assert_steps_read_only_the_integration_state(pure_step, s, pure_reset(jax.random.key(99)),
+    acts = 0.5 * jax.random.normal(jax.random.PRNGKey(5), (3, pure.action_size))
+    assert_steps_read_only_the_integration_state(pure_step, s, pure_reset(jax.random.PRNGKey(99)),
                                                  acts)
 
 
 def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp_path):
     from symmrl.ppo.checkpoint import INTEGRATION_STATE, Checkpointer, derived_paths
 
-    # (info holds typed PRNG keys, which the train state does not: left out here)
     # 64 copies, made to differ (orbax compresses), so that the data and not the files'
     # metadata set the sizes
     rng = np.random.default_rng(0)
@@ -600,7 +599,7 @@ def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp
         x = np.stack([np.asarray(x)] * 64)
         return x + rng.normal(size=x.shape).astype(x.dtype) if x.dtype.kind == "f" else x
 
-    s, target = (jax.tree.map(batch, pure_reset(jax.random.key(k)).replace(info={}))
+    s, target = (jax.tree.map(batch, pure_reset(jax.random.PRNGKey(k)))
                  for k in (1, 2))
     tree, into = {"env_state": s, "n": jnp.arange(3)}, {"env_state": target, "n": jnp.zeros(3, int)}
     drop = derived_paths(tree)
