@@ -1,12 +1,21 @@
 #!/usr/bin/env bash
-# Source this on the GPU machine (no internet): installs, from carried wheels in .whl/,
-# only the distributions the machine lacks, so its own jax/flax/optax stay in place.
+# Source this on the GPU machine (no internet): installs, from carried wheels in .whl/
+# and .whl/gpu/, only the distributions the machine lacks, so its own jax/flax/optax stay
+# in place.
 #   source benchmarks/device_setup.sh
+# .whl/gpu/ (git-ignored, like .whl/) holds exactly what the machine lacks, so that one
+# carried path brings it: mujoco and mujoco-mjx 3.17.0 (cp312), tyro and its
+# docstring_parser and typeguard, glfw, tensorboardX, trimesh, and brax 0.14.2 with jaxopt
+# and ml_collections (benchmarks/peer_brax.py); ~35 MB. Fill it with `pip download
+# --no-deps --only-binary=:all: --python-version 3.12 --implementation cp --platform
+# manylinux_2_28_x86_64 --platform any -d .whl/gpu NAME==VERSION` and carry [".whl/gpu"];
+# `bash benchmarks/travel_size.sh .whl/gpu` checks the 64 MiB a call may send.
 set -u
 mkdir -p /tmp/site
+shopt -s nullglob  # either folder may be absent; unset again below
 # wheels whose distribution is not importable yet (machine packages or /tmp/site from an
 # earlier call on this still-warm machine): one Python call for all of them
-mapfile -t missing < <(PYTHONPATH=/tmp/site python3 - .whl/*.whl <<'PY'
+mapfile -t missing < <(PYTHONPATH=/tmp/site python3 - .whl/*.whl .whl/gpu/*.whl <<'PY'
 import importlib.metadata as m, os, sys
 for w in sys.argv[1:]:
     try:
@@ -15,6 +24,7 @@ for w in sys.argv[1:]:
         print(w)
 PY
 )
+shopt -u nullglob
 if [ ${#missing[@]} -gt 0 ]; then
   echo "installing: ${missing[*]}"
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site "${missing[@]}"
@@ -24,7 +34,8 @@ export XLA_PYTHON_CLIENT_PREALLOCATE=false
 export PYTHONUNBUFFERED=1
 python3 - <<'PY'
 import importlib.metadata as m
-for n in ["jax", "jaxlib", "flax", "optax", "orbax-checkpoint", "mujoco", "mujoco-mjx", "tyro", "numpy"]:
+for n in ["jax", "jaxlib", "flax", "optax", "orbax-checkpoint", "mujoco", "mujoco-mjx", "tyro", "numpy",
+          "brax"]:
     try:
         print(f"{n}=={m.version(n)}", end="  ")
     except m.PackageNotFoundError:
