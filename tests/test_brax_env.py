@@ -64,6 +64,22 @@ def test_one_key_is_one_unbatched_env():
         env.reset(jnp.zeros((2, 3, 2), jnp.uint32))
 
 
+def test_episode_sums_keep_the_named_metrics():
+    """``episode_sums`` trims ``info["episode_metrics"]`` to the return, the length and
+    the named metrics (what brax's training-metrics logger brings to the host)."""
+    env = BraxEnv("probe", episode_sums=("distance",))
+    s = jax.eval_shape(env.reset, jnp.zeros((2, 2), jnp.uint32))
+    s = jax.eval_shape(env.step, s, jax.ShapeDtypeStruct((2, 2), jnp.float32))
+    assert set(s.info["episode_metrics"]) == {"sum_reward", "length", "distance"}
+    assert set(s.metrics) > {"distance"}  # the per-step metrics are all still there
+    none = BraxEnv("probe", episode_sums=())
+    s = jax.eval_shape(none.reset, jnp.zeros((2, 2), jnp.uint32))
+    assert set(s.info["episode_metrics"]) == {"sum_reward", "length"}
+    with pytest.raises(ValueError, match="unknown metric.*distanse.*choose from: .*distance"):
+        jax.eval_shape(BraxEnv("probe", episode_sums=("distanse",)).reset,
+                       jnp.zeros((2, 2), jnp.uint32))
+
+
 def test_device_put_replicated_shim(monkeypatch):
     """Installed only where JAX lacks it; replicates along a new leading device axis."""
     own = object()
@@ -79,12 +95,36 @@ def test_device_put_replicated_shim(monkeypatch):
     np.testing.assert_array_equal(out["a"][0], [0.0, 1.0, 2.0])
 
 
+def test_device_put_replicated_feeds_pmap_without_a_recompile():
+    """A pmapped function given the shim's copy, then its own output, compiles once (a
+    copy of another sharding made brax's training_epoch compile twice)."""
+    compiles = []
+
+    def listen(event, seconds, **_):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(seconds)
+
+    x = brax_env.device_put_replicated({"a": jnp.arange(3.0)}, jax.local_devices())
+    f = jax.pmap(lambda t: jax.tree.map(lambda v: v + 1.0, t), axis_name="i",
+                 donate_argnums=0)  # as brax's training_epoch
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        x = f(x)
+        first = len(compiles)
+        for _ in range(2):
+            x = f(x)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert first >= 1 and len(compiles) == first, compiles
+    np.testing.assert_array_equal(x["a"][0], [3.0, 4.0, 5.0])
+
+
 @pytest.mark.slow
 def test_brax_ppo_learns_probe():
     """brax's own PPO through BraxEnv (wrap_env=False, the two obs keys): 20 updates of
     64 envs x 24 steps lift the deterministic eval return from that of the initial policy
     (8 on the probe task) to over 25 (a good policy earns about 40 in 50 steps).
-    18-22 s on 2 shared CPU cores, most of it compilation (hence slow)."""
+    14-22 s on 2 shared CPU cores, most of it compilation (hence slow)."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 

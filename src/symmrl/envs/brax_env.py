@@ -15,8 +15,10 @@ The mapping of a step:
   ``info["time_out"]``, for brax's ``bootstrap_on_timeout=True``);
 * ``info["steps"]``: steps of the episode so far (at ``done``: its length);
 * ``info["episode_metrics"]``: ``sum_reward``, ``length`` and the episode sum of every
-  per-step metric, as brax's ``EpisodeWrapper`` keeps them, with ``info["episode_done"]``
-  (brax's training-metrics logger reads both);
+  per-step metric (or of those named by ``episode_sums``), as brax's ``EpisodeWrapper``
+  keeps them, with ``info["episode_done"]`` (brax's training-metrics logger reads both;
+  with ``log_training_metrics=True`` it brings every one of them to the host each update,
+  so ``episode_sums=()`` keeps that transfer small);
 * ``metrics``: ``State.metrics`` (every reward term, counters);
 * ``pipeline_state``: the whole symmrl `State` (physics in ``.data``).
 
@@ -63,7 +65,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from brax.envs import base as brax_base
 
 from symmrl.envs.base import Env, State
@@ -75,15 +76,25 @@ OBS_KEYS = ("state", "privileged_state")
 ``value_obs_key`` of ``make_ppo_networks``)."""
 
 
+BRAX_PMAP_AXIS = "i"
+"""The axis name of every ``jax.pmap`` in brax's trainers (``_PMAP_AXIS_NAME`` of
+``brax.training.agents.{ppo,sac,apg}.train``)."""
+
+
 def device_put_replicated(x: Any, devices: Sequence[jax.Device]) -> Any:
     """``jax.device_put_replicated(x, devices)``: every leaf stacked ``len(devices)`` times
-    along a new leading axis, one slice per device (JAX's suggested replacement: a
-    ``NamedSharding`` over a one-axis mesh of ``devices``)."""
+    along a new leading axis, one slice per device.
+
+    The copy is placed by a ``jax.pmap`` over ``devices`` with brax's axis name
+    (`BRAX_PMAP_AXIS`), so it has the sharding that the outputs of brax's pmapped
+    functions have: a ``NamedSharding`` over a mesh axis of that name. With any other
+    (another axis name, as JAX's own replacement or a pmap without ``axis_name`` give)
+    brax's ``training_epoch`` compiles a second time on its second call, when its inputs
+    are its own outputs (measured on stand_turn: 45 s more compilation on 2 CPU cores).
+    """
     devices = list(devices)
-    mesh = jax.sharding.Mesh(np.array(devices), ("x",))
-    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("x"))
-    return jax.tree.map(
-        lambda y: jax.device_put(jnp.stack([jnp.asarray(y)] * len(devices)), sharding), x)
+    stacked = jax.tree.map(lambda y: jnp.stack([jnp.asarray(y)] * len(devices)), x)
+    return jax.pmap(lambda t: t, axis_name=BRAX_PMAP_AXIS, devices=devices)(stacked)
 
 
 def install_device_put_replicated() -> bool:
@@ -108,11 +119,18 @@ class BraxEnv(brax_base.Env):
       task: a registered task name (built with `symmrl.envs.make`) or a pure symmrl `Env`.
       episode_length: the time limit in steps (default: the task's).
       randomize: domain randomisation on (passed to `symmrl.envs.make`).
+      episode_sums: the per-step metrics whose episode sums ``info["episode_metrics"]``
+        keeps beside ``sum_reward`` and ``length`` (default None: all of them).
       **overrides: task config fields, as for `symmrl.envs.make`.
+
+    Raises:
+      ValueError: overrides with an env object; an ``episode_sums`` name that is not
+        one of the task's metrics (raised by ``reset``, naming the allowed ones).
     """
 
     def __init__(self, task: str | Env, *, episode_length: int | None = None,
-                 randomize: bool = True, **overrides: Any):
+                 randomize: bool = True, episode_sums: Sequence[str] | None = None,
+                 **overrides: Any):
         from symmrl.envs import make
         from symmrl.envs.wrappers import wrap
 
@@ -122,6 +140,7 @@ class BraxEnv(brax_base.Env):
             raise ValueError("overrides need a task name, not an env object")
         self.task_env = task
         self._env = wrap(task, 1, episode_length=episode_length).env  # the per-env stack
+        self._sums = None if episode_sums is None else tuple(episode_sums)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -152,7 +171,7 @@ class BraxEnv(brax_base.Env):
         s = jax.vmap(self._env.reset)(rng) if batched else self._env.reset(rng)
         zero = jnp.zeros_like(s.reward)
         metrics = {"sum_reward": zero, "length": zero,
-                   **{k: jnp.zeros_like(v) for k, v in s.metrics.items()}}
+                   **{k: jnp.zeros_like(s.metrics[k]) for k in self._summed(s.metrics)}}
         return self._to_brax(s, {"episode_metrics": metrics})
 
     def step(self, state: brax_base.State, action: jax.Array) -> brax_base.State:
@@ -166,8 +185,18 @@ class BraxEnv(brax_base.Env):
         em = state.info["episode_metrics"]
         metrics = {"sum_reward": s.info["episode_return"].astype(s.reward.dtype),
                    "length": s.info["episode_length"].astype(s.reward.dtype),
-                   **{k: em[k] * keep + v for k, v in s.metrics.items()}}
+                   **{k: em[k] * keep + s.metrics[k] for k in self._summed(s.metrics)}}
         return self._to_brax(s, {"episode_metrics": metrics})
+
+    def _summed(self, metrics: dict[str, Any]) -> tuple[str, ...]:
+        """The metrics whose episode sums are kept (``episode_sums``, checked)."""
+        if self._sums is None:
+            return tuple(metrics)
+        unknown = [k for k in self._sums if k not in metrics]
+        if unknown:
+            raise ValueError(f"episode_sums: unknown metric(s) {', '.join(unknown)}; choose "
+                             f"from: {', '.join(sorted(metrics))}")
+        return self._sums
 
     def _batched(self, rng: jax.Array) -> bool:
         typed = jnp.issubdtype(rng.dtype, jax.dtypes.prng_key)
