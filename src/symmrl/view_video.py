@@ -181,6 +181,8 @@ def _add_arrows(scene: mujoco.MjvScene, origin: np.ndarray, vectors: list[np.nda
                             np.eye(3).ravel(), rgba)
         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_WIDTH,
                              np.asarray(origin, np.float64), np.asarray(origin + v, np.float64))
+        g.segid = -1  # a decoration, no object: left out of segmentation images (mjv_initGeom
+        # leaves segid as it was, which made the Renderer index out of bounds)
         scene.ngeom += 1
 
 
