@@ -9,19 +9,47 @@
   (the suite's shared ``pure_step``), its mirror image and a `carry_over`.
 * `probe`: the probe training runs of ``tests/test_ppo.py`` (each variant, 60 updates):
   parameters and normalisers after 10 and 60 updates.
+* `task` (float32, in the test process, door, slope, dribble): two episodes of
+  `TASK_STEPS` steps of the pure env through the jitted ``reset`` and ``step`` of a
+  task's test module, the mirror image of the last state (and one step of it) and a
+  `carry_over`. ``python tests/golden_record.py task:<name> OUT.npz`` rebuilds the
+  module's env (`TASK_ENVS`).
+* `vec` (float32, door, slope, dribble): `VEC_STEPS` steps of 2 envs in the full
+  wrapper stack (DR, obs noise and pushes on, auto-resets, a short history), then
+  `VEC_LONG_STEPS` more (rewards and done flags only) past the reward curriculum's
+  first update; ``python tests/golden_record.py vec:<name> OUT.npz``.
+* `dribble_parts`: the dribble reset and reward terms (`tests/test_dribble.py`'s
+  compiled functions).
 
-The committed files under ``tests/golden/`` were written by this script before the
-legged-robot layer was built (issue 14).
+`compare` checks a record against a committed file. The committed files under
+``tests/golden/`` were written by this script before the legged-robot layer was built
+(issue 14: stand_turn, probe) and before the tasks' shared code moved into that layer
+(door, slope, dribble, and the ``*_vec`` files).
 """
 
 from __future__ import annotations
 
+import json
+import os
 import sys
 
 import numpy as np
 
 STEPS = 50
 TRAJECTORY_ENV = {"episode_length": 25, "push_interval": 10, "resample_steps": 20}
+GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "golden")
+
+TASK_STEPS = 5
+"""Steps of each episode of a `task` golden."""
+TASK_ENVS = {"door": ({"randomize": True, "push": False}, False),
+             "slope": ({"randomize": False}, None)}
+"""The pure env of each task's test module: ``(make kwargs, obs noise)`` (None: the
+env's own); door: DR on, pushes and obs noise off (tests/test_door.py); slope: DR off
+(tests/test_slope.py)."""
+VEC_STEPS, VEC_LONG_STEPS = 10, 195
+VEC_ENV = {"episode_length": 4, "push": True, "push_interval": 3, "history_length": 2}
+"""The `vec` goldens' settings: an episode ends every 4 steps at the latest, pushes
+every 3 steps, 2 stacked frames; DR and obs noise on (the default)."""
 
 
 def flat(prefix: str, tree) -> dict[str, np.ndarray]:
@@ -33,6 +61,72 @@ def flat(prefix: str, tree) -> dict[str, np.ndarray]:
         if jax.numpy.issubdtype(x.dtype, jax.dtypes.prng_key):
             x = jax.random.key_data(x)
         out[prefix + jax.tree_util.keystr(path)] = np.asarray(x)
+    return out
+
+
+def pack(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``arrays`` as a few npz members: one blob per dtype and a JSON manifest of each
+    array's name, dtype, shape and offset (an npz member costs ~300 bytes of headers,
+    more than most of these arrays)."""
+    manifest, blobs = [], {}
+    for name in sorted(arrays):
+        a = np.asarray(arrays[name])
+        parts = blobs.setdefault(a.dtype.str, [])
+        offset = sum(p.size for p in parts)
+        parts.append(a.ravel())
+        manifest.append([name, a.dtype.str, list(a.shape), offset])
+    out = {f"blob{dt}": np.concatenate(parts) for dt, parts in blobs.items()}
+    out["manifest"] = np.array(json.dumps(manifest))
+    return out
+
+
+def load(name: str) -> dict[str, np.ndarray]:
+    """The arrays of ``tests/golden/<name>`` (a `pack`-ed file or a plain npz)."""
+    with np.load(os.path.join(GOLDEN, name)) as f:
+        files = {k: f[k] for k in f.files}
+    if "manifest" not in files:
+        return files
+    out = {}
+    for key, dt, shape, offset in json.loads(str(files["manifest"])):
+        n = int(np.prod(shape, dtype=np.int64))
+        out[key] = files[f"blob{dt}"][offset:offset + n].reshape(shape)
+    return out
+
+
+def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0) -> float:
+    """Asserts every array stored in ``tests/golden/<name>`` is reproduced (to ``rtol``,
+    ``atol``; both 0: bit for bit, NaN where it was NaN); returns the largest absolute
+    error. With ``SYMMRL_WRITE_GOLDEN=<name>`` in the environment it (re)writes the file
+    from ``got`` instead (`pack`-ed): only for a change meant to change the numbers."""
+    if os.environ.get("SYMMRL_WRITE_GOLDEN") == name:
+        np.savez_compressed(os.path.join(GOLDEN, name), **pack(got))
+        print(f"wrote {len(got)} arrays to tests/golden/{name}")
+        return 0.0
+    want = load(name)
+    assert set(want) <= set(got), sorted(set(want) - set(got))
+    worst = 0.0
+    for k, b in want.items():
+        a = np.asarray(got[k])
+        assert a.shape == b.shape and a.dtype == b.dtype, (k, a.shape, b.shape, a.dtype, b.dtype)
+        if np.issubdtype(b.dtype, np.inexact) and (rtol or atol):
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, err_msg=k)
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=k)
+        if np.issubdtype(b.dtype, np.inexact):
+            diff = np.abs(a.astype(np.float64) - b)
+            worst = max(worst, float(np.max(np.where(np.isnan(diff), 0.0, diff), initial=0.0)))
+    print(f"{name}: {len(want)} arrays, max abs error {worst:.3g}")
+    return worst
+
+
+def _state(prefix: str, state) -> dict[str, np.ndarray]:
+    """A state's observations, physics (qpos, qvel), info and metrics."""
+    out = {f"{prefix}.{k}": np.asarray(getattr(state, k))
+           for k in ("obs", "critic_obs", "reward", "terminated", "truncated")}
+    out.update({f"{prefix}.data.{k}": np.asarray(getattr(state.data, k))
+                for k in ("qpos", "qvel", "mocap_pos", "mocap_quat")})
+    out.update(flat(f"{prefix}.info", state.info))
+    out.update(flat(f"{prefix}.metrics", state.metrics))
     return out
 
 
@@ -98,6 +192,105 @@ def pure(env, reset, step) -> dict[str, np.ndarray]:
     return out
 
 
+def task(env, reset, step, seed: int = 0) -> dict[str, np.ndarray]:
+    """The float32 golden of a task's pure env: two episodes (reset keys ``seed``,
+    ``seed + 1``) of `TASK_STEPS` steps of fixed pseudo-random actions (every record of
+    `_record` and the reset and last states), the mirror image of the second episode's
+    last state and one step of it, and its `carry_over` onto a fresh reset. ``reset``,
+    ``step``: the env's jitted functions (the test module's)."""
+    import jax
+
+    rng = np.random.default_rng(seed)
+    actions = (0.3 * rng.normal(size=(2, TASK_STEPS + 1, env.action_size))).astype(np.float32)
+    out = {}
+    for ep in range(2):
+        s0 = reset(jax.random.PRNGKey(seed + ep))
+        out.update(_state(f"ep{ep}.reset", s0))
+        s, rec = _record(step, s0, actions[ep, :TASK_STEPS])
+        out.update({f"ep{ep}.{k}": v for k, v in rec.items()})
+        out.update(_state(f"ep{ep}.final", s))
+    out.update(_mirror(env, step, s, actions[1, TASK_STEPS]))
+    fresh = jax.jit(env.carry_over)(s, reset(jax.random.PRNGKey(seed + 2)))
+    out.update(_state("carry", fresh))
+    # a third episode from a hand-built late, upright state: the terms that are 0 in the
+    # first steps (after t > 30, gated by the height and the upright cosine) are not
+    s = _standing(reset(jax.random.PRNGKey(seed + 3)))
+    out.update(_state("stand.start", s))
+    s, rec = _record(step, s, actions[0, :3])
+    out.update({f"stand.{k}": v for k, v in rec.items()})
+    return out
+
+
+def _standing(state):
+    """``state`` (a CyberDog2 task's) at t = 100 standing on its rear feet: base 0.38 m
+    high, the body x-axis 0.03 rad from vertical. Jitted, so that the step sees the
+    same kind of arrays as its own outputs and does not compile again."""
+    import jax
+    import jax.numpy as jnp
+
+    @jax.jit
+    def build(s):
+        a = -(jnp.pi / 2 - 0.03)
+        quat = jnp.stack([jnp.cos(a / 2), 0.0, jnp.sin(a / 2), 0.0]).astype(s.data.qpos.dtype)
+        qpos = s.data.qpos.at[2].set(0.38).at[3:7].set(quat)
+        info = {**s.info, "t": jnp.full_like(s.info["t"], 100)}
+        return s.replace(data=s.data.replace(qpos=qpos), info=info)
+
+    return build(state)
+
+
+def task_env(name: str):
+    """The pure env of a task's test module (`TASK_ENVS`)."""
+    import symmrl.envs as E
+
+    kwargs, noise = TASK_ENVS[name]
+    env = E.make(name, **kwargs)
+    if noise is not None:
+        env._noise = noise
+    return env
+
+
+def vec(name: str) -> dict[str, np.ndarray]:
+    """The float32 golden of a task in the full wrapper stack (`VEC_ENV`, 2 envs): the
+    reset, `VEC_STEPS` steps of every record, then `VEC_LONG_STEPS` more of rewards and
+    done flags, and the last state, past step 200 (where the reward curriculum, the
+    env's `update_shared`, first acts)."""
+    import jax
+
+    import symmrl.envs as E
+
+    env = E.make(name, num_envs=2, **VEC_ENV)
+    n = VEC_STEPS + VEC_LONG_STEPS
+    actions = (0.3 * np.random.default_rng(5).normal(size=(n, 2, env.action_size))
+               ).astype(np.float32)
+    step = jax.jit(env.step)
+    s = jax.jit(env.reset)(jax.random.PRNGKey(5))
+    out = _state("reset", s)
+    s, rec = _record(step, s, actions[:VEC_STEPS])
+    out.update(rec)
+    long = {k: [] for k in ("reward", "terminated", "truncated")}
+    for a in actions[VEC_STEPS:]:
+        s = step(s, jax.numpy.asarray(a))
+        for k in long:
+            long[k].append(np.asarray(getattr(s, k)))
+    out.update({f"long.{k}": np.stack(v) for k, v in long.items()})
+    out.update(_state("final", s))
+    return out
+
+
+def dribble_parts(env, reset, terms) -> dict[str, np.ndarray]:
+    """The dribble goldens of tests/test_dribble.py's compiled functions: resets (two
+    keys) and every reward term of three random states (``terms(seed)``)."""
+    import jax
+
+    out = {}
+    for i in range(2):
+        out.update(_state(f"reset{i}", reset(jax.random.PRNGKey(20 + i))))
+    for seed in range(3):
+        out.update({f"terms{seed}.{k}": np.asarray(v) for k, v in terms(seed).items()})
+    return out
+
+
 PROBE_CASES = {"ppo": ("ppo", {}), "aug": ("aug", {}), "eqic": ("eqic", {}),
                "aug-self-normalised": ("aug", {"aug_weight_norm": True})}
 """The probe training runs of ``tests/test_ppo.py``: id -> (variant, PPOConfig overrides)."""
@@ -156,8 +349,19 @@ def pure_from_scratch() -> dict[str, np.ndarray]:
     return pure(env, jax.jit(env.reset), jax.jit(env.step))
 
 
+def task_from_scratch(name: str) -> dict[str, np.ndarray]:
+    import jax
+
+    env = task_env(name)
+    return task(env, jax.jit(env.reset), jax.jit(env.step))
+
+
 if __name__ == "__main__":
     which, path = sys.argv[1], sys.argv[2]
-    data = {"trajectory": trajectory, "probe": probe, "pure": pure_from_scratch}[which]()
+    kind, _, name = which.partition(":")
+    if kind in ("task", "vec"):
+        data = {"task": task_from_scratch, "vec": vec}[kind](name)
+    else:
+        data = {"trajectory": trajectory, "probe": probe, "pure": pure_from_scratch}[which]()
     np.savez_compressed(path, **data)
     print(f"wrote {len(data)} arrays to {path}")

@@ -8,6 +8,7 @@ import json
 import math
 import os
 
+import golden_record
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -403,3 +404,10 @@ def test_a_step_reads_only_the_integration_state_of_the_physics(env, reset, step
     s, _ = _roll(step, reset(ka), acts[:3])
     assert_steps_read_only_the_integration_state(step, s, reset(jax.random.PRNGKey(5)),
                                                  acts[3:])
+
+
+def test_trajectory_is_golden(env, reset, step):
+    """Two episodes of 5 steps (DR on), the mirror image of the last state and one step
+    of it, and a carry-over agree bit for bit with tests/golden/door.npz
+    (`golden_record.task`): the guard of refactors that must not change the numbers."""
+    assert golden_record.compare(golden_record.task(env, reset, step), "door.npz") == 0.0

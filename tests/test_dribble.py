@@ -12,6 +12,7 @@ import dataclasses
 import math
 import types
 
+import golden_record
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -33,6 +34,11 @@ pytestmark = pytest.mark.xdist_group("dribble_step")
 @pytest.fixture(scope="module")
 def env():
     return E.make("dribble", randomize=False)
+
+
+@pytest.fixture(scope="module")
+def reset(env):
+    return jax.jit(env.reset)
 
 
 def test_obs_layout_and_reference_mirror():
@@ -218,8 +224,7 @@ def test_the_reference_shoulder_points_break_the_symmetry(env, terms_fn):
     assert abs(float(a["dribbling_robot_ball_pos"] - b["dribbling_robot_ball_pos"])) > 1e-3
 
 
-def test_reset_mirror_and_history_quirk(env):
-    reset = jax.jit(env.reset)
+def test_reset_mirror_and_history_quirk(env, reset):
     s = reset(jax.random.PRNGKey(3))
     assert s.obs.shape == (78,) and s.critic_obs.shape == (84,)
     z = s.data.qpos[2]
@@ -247,6 +252,15 @@ def test_reset_mirror_and_history_quirk(env):
     got = quirk.carry_over(old, new)
     np.testing.assert_array_equal(got.obs, jnp.concatenate([old.obs[f:], s.obs]))
     np.testing.assert_array_equal(got.critic_obs[-6:], s.critic_obs[-6:])
+
+
+def test_reset_and_reward_terms_are_golden(env, reset, terms_fn):
+    """Two resets and every reward term of three random states agree bit for bit with
+    tests/golden/dribble.npz (`golden_record.dribble_parts`, on this module's compiled
+    functions; the step with DR, in the wrapper stack: tests/test_golden.py)."""
+    got = golden_record.dribble_parts(
+        env, reset, lambda seed: _terms(env, terms_fn, *_fake_step(env, seed)))
+    assert golden_record.compare(got, "dribble.npz") == 0.0
 
 
 def test_registry_and_config():

@@ -10,9 +10,17 @@
   same records without DR, plus a `carry_over`, against ``stand_turn_f32_pure.npz``.
 * The probe training runs of ``tests/test_ppo.py`` check their parameters against
   ``probe_train.npz`` there (no extra compile).
+* door, slope, dribble in the full wrapper stack (slow, ~30 s each on 2 cores: one
+  batched step compile each): 2 envs, DR, obs noise and pushes on, auto-resets every 4
+  steps at the latest, 2 stacked frames, 205 steps (past the reward curriculum's first
+  update), bit for bit against ``tests/golden/<task>_vec.npz``. Their pure envs' goldens
+  are in tests/test_door.py, test_slope.py and test_dribble.py (default suite, on those
+  modules' compiled functions).
 
-The files were written by ``tests/golden_record.py`` before the layer was built;
-regenerate them only for a change that is meant to change the numbers.
+The files were written by ``tests/golden_record.py`` (stand_turn, probe: before the
+layer was built; door, slope, dribble: before the tasks' shared code moved into it);
+regenerate them only for a change that is meant to change the numbers
+(``SYMMRL_WRITE_GOLDEN=<file>``, `golden_record.compare`).
 """
 
 import os
@@ -27,24 +35,6 @@ import pytest
 pytestmark = pytest.mark.xdist_group("stand_turn_pure")
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-GOLDEN = os.path.join(HERE, "golden")
-
-
-def _compare(got: dict, name: str, rtol: float, atol: float) -> float:
-    """Asserts every stored array is reproduced; returns the largest absolute error."""
-    want = np.load(os.path.join(GOLDEN, name))
-    assert set(want.files) <= set(got), sorted(set(want.files) - set(got))
-    worst = 0.0
-    for k in want.files:
-        a, b = np.asarray(got[k]), want[k]
-        assert a.shape == b.shape and a.dtype == b.dtype, (k, a.shape, b.shape, a.dtype, b.dtype)
-        if np.issubdtype(b.dtype, np.inexact):
-            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, err_msg=k)
-            worst = max(worst, float(np.max(np.abs(a - b), initial=0.0)))
-        else:
-            np.testing.assert_array_equal(a, b, err_msg=k)
-    print(f"{name}: {len(want.files)} arrays, max abs error {worst:.3g}")
-    return worst
 
 
 @pytest.mark.slow
@@ -57,10 +47,16 @@ def test_stand_turn_float64_trajectory_is_golden(tmp_path):
     got = dict(np.load(out))
     np.testing.assert_array_equal(got["obs"], got["critic_obs"][..., :got["obs"].shape[-1]])
     assert got["terminated"].any() and got["truncated"].any()  # both kinds of reset happen
-    _compare(got, "stand_turn_f64.npz", rtol=1e-12, atol=1e-12)
+    golden_record.compare(got, "stand_turn_f64.npz", rtol=1e-12, atol=1e-12)
 
 
 def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
     # bit-identical on this machine; 1e-5 leaves room for another CPU's rounding
-    _compare(golden_record.pure(pure, pure_reset, pure_step), "stand_turn_f32_pure.npz",
-             rtol=1e-5, atol=1e-5)
+    golden_record.compare(golden_record.pure(pure, pure_reset, pure_step),
+                          "stand_turn_f32_pure.npz", rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["door", "slope", "dribble"])
+def test_task_in_the_wrapper_stack_is_golden(task):
+    assert golden_record.compare(golden_record.vec(task), f"{task}_vec.npz") == 0.0

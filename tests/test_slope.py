@@ -8,6 +8,7 @@ import functools
 import math
 import types
 
+import golden_record
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -416,3 +417,11 @@ def test_a_step_reads_only_the_integration_state_of_the_physics(slope, slope_res
         s = slope_step(s, a)
     assert_steps_read_only_the_integration_state(slope_step, s,
                                                  slope_reset(jax.random.PRNGKey(9)), acts[2:])
+
+
+def test_trajectory_is_golden(slope, slope_reset, slope_step):
+    """Two episodes of 5 steps (DR off: this module's compiled step), the mirror image of
+    the last state and one step of it, and a carry-over agree bit for bit with
+    tests/golden/slope.npz (`golden_record.task`; with DR: tests/test_golden.py)."""
+    got = golden_record.task(slope, slope_reset, slope_step)
+    assert golden_record.compare(got, "slope.npz") == 0.0
