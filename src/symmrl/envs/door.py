@@ -6,13 +6,14 @@ terminations, the reward curriculum and its info entries. Its config (reward sca
 included) is `symmrl.envs.door_config`, its observation terms `symmrl.envs.door_obs`,
 the door's numbers, placement and mirror `symmrl.envs.door_scene`, its eval protocol
 `symmrl.envs.door_eval`; the robot is the value `CYBERDOG2` in the scene ``door``;
-physics, robot DR, the delayed PD, contacts, `carry_over` of the physics and the generic
-mirror are `symmrl.envs.legged.LeggedEnv`'s.
+physics, robot DR, the delayed PD, contacts, the obs noise, `carry_over` of the physics
+and the generic mirror are `symmrl.envs.legged.LeggedEnv`'s; the terminations, reward
+terms and info entries the three CyberDog2 tasks share are
+`symmrl.envs.legged.rear_stand`'s.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import jax
@@ -27,11 +28,12 @@ from symmrl.envs.base import State
 from symmrl.envs.door_config import DoorConfig, DoorRewards
 from symmrl.envs.door_eval import PROTOCOL
 from symmrl.envs.door_obs import ALLOWED_INITIAL, CONTACT_BODIES, EXTRAS_SPEC, FRAME_SPEC
-from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols
+from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift
+from symmrl.envs.legged import rear_stand as rs
 from symmrl.envs.legged.control import push as push_root
 from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.cyberdog2 import CYBERDOG2
-from symmrl.symmetry import MDPSymmetry, polar_vector, swap_pair
+from symmrl.symmetry import polar_vector, swap_pair
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "TASK", "Door", "DoorConfig", "DoorRewards",
            "make_env", "success"]
@@ -45,11 +47,7 @@ TASK_INFO = InfoSpec((
     InfoTerm("door", ds.door_info_spec(), "per-env door DR (kept across resets)"),
     InfoTerm("door_corner", polar_vector(), "[3] noisy initial door corner, frozen"),
     InfoTerm("door_normal", polar_vector(), "[3] noisy initial door normal, frozen"),
-    InfoTerm("last_action", CYBERDOG2.joint_rep, "[12] previous action"),
-    InfoTerm("last_qvel", CYBERDOG2.joint_rep, "[12] previous joint velocities"),
-    InfoTerm("feet_init", RowsCols(CYBERDOG2.leg_rep, polar_vector()),
-             "[4, 3] foot positions at t = 1"),
-    InfoTerm("contacts", EXTRAS_SPEC.term("contacts").rep, "[9] contact flags"),
+    *rs.info_terms(CYBERDOG2, EXTRAS_SPEC.term("contacts")),
     InfoTerm("end", None, "[3] success, hinge angle, base x at the last step (0 at reset): "
                           "the eval metrics are their increments"),
 ))
@@ -103,32 +101,16 @@ class Door(lg.LeggedEnv):
 
     obs_spec = FRAME_SPEC
     critic_extras_spec = EXTRAS_SPEC
+    obs_noise = dob.NOISE_SCALE
     persistent_info = ("dr", "shared", "door")
-    obs_size = property(lambda self: FRAME_SPEC.size)
-    critic_obs_size = property(lambda self: FRAME_SPEC.size + EXTRAS_SPEC.size)
-    episode_length = property(lambda self: self.config.episode_length)
-    history_length = property(lambda self: self.config.history_length)
 
     def __init__(self, config: DoorConfig = DoorConfig(), *, randomize: bool = True):
         super().__init__(CYBERDOG2, "door", config, randomize=randomize)
         self.info_spec = self.legged_info + TASK_INFO
         self.door = ds.door_ids(self.mj_model)
-        self._contact_idx = self.tracked_index(CONTACT_BODIES)
-        self._term_idx = self.tracked_index(dob.TERMINATE_BODIES)
-        self._allowed_idx = self.tracked_index(ALLOWED_INITIAL)
-        self._rear_calf_idx = self.tracked_index(("RL_calf", "RR_calf"))
-        self._rear_foot_idx = self.tracked_index(("RL_foot", "RR_foot"))
-        self._lower = np.asarray(CYBERDOG2.joint_lower)
-        self._upper = np.asarray(CYBERDOG2.joint_upper)
-        self._soft = rw.soft_limits(self._lower, self._upper, 0.95)
-        self._noise = randomize
+        self.stand = rs.RearStand(self, CONTACT_BODIES, dob.TERMINATE_BODIES, ALLOWED_INITIAL)
         self._push = self._push and not config.test_mode
         self._curriculum = config.curriculum and not config.test_mode
-
-    @property
-    def symmetry(self) -> MDPSymmetry:
-        frame = FRAME_SPEC.rep
-        return MDPSymmetry(frame, frame.concat(EXTRAS_SPEC.rep), CYBERDOG2.joint_rep)
 
     def model(self, info: dict):
         """The robot's DR (`LeggedEnv.model`) and the door's: panel mass, hinge damping
@@ -142,12 +124,6 @@ class Door(lg.LeggedEnv):
     def observe(self, data, info) -> tuple[jax.Array, jax.Array]:
         """Noise-free (frame [43], extras [35]) from qpos/qvel and info (no forward)."""
         return dob.observe(self, data, info)
-
-    def _noisy(self, u, frame):
-        """Adds the obs noise U(±scale) from ``u[43]`` ~ U(0, 1) (none when off)."""
-        if not self._noise:
-            return frame
-        return frame + (2.0 * u - 1.0) * jnp.asarray(dob.NOISE_SCALE, frame.dtype)
 
     # ------------------------------------------------------------------ reset
     def _side(self, u: jax.Array) -> jax.Array:
@@ -186,19 +162,10 @@ class Door(lg.LeggedEnv):
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32), "phase": u_phase[0],
             "shared": shared, "side": jnp.stack([1.0 - left, left]),
             "door": ds.sample_door_dr(k_door, cfg, self.randomize),
-            "door_corner": corner, "door_normal": normal,
-            "last_action": jnp.zeros(12), "last_qvel": data.qvel[self.ids.dadr],
-            "feet_init": jnp.zeros((4, 3)), "contacts": jnp.zeros(len(CONTACT_BODIES)),
+            "door_corner": corner, "door_normal": normal, **self.stand.reset_info(data),
             "end": jnp.zeros(3),
         })
-        frame, extras = self.observe(data, info)
-        frame = self._noisy(u_noise, frame)
-        metrics = {f"reward/{f.name}": jnp.zeros(())
-                   for f in dataclasses.fields(cfg.reward_scales)}
-        metrics.update({k: jnp.zeros(()) for k in (*EVAL_KEYS, *_TERM_KEYS)})
-        return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
-                     reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
-                     info=info, metrics=metrics)
+        return self.first_state(data, info, u_noise, (*EVAL_KEYS, *_TERM_KEYS))
 
     def carry_over(self, old: State, new: State) -> State:
         """Also recomputes the critic extras from the carried robot and door DR (the
@@ -220,13 +187,12 @@ class Door(lg.LeggedEnv):
         nxt = {
             **info, **sim.info, "key": key, "t": t, "shared": shared,
             "phase": jnp.mod(info["phase"] + 2.5 * self.dt, 1.0),
-            "last_action": sim.action, "last_qvel": k.qd,
-            "feet_init": jnp.where(t == 1, k.feet, info["feet_init"]),
-            "contacts": (k.fnorm[self._contact_idx] > 0.1).astype(k.fnorm.dtype),
+            **self.stand.step_info(info, t, sim, k),
         }
-        causes = self._terminations(t, sim, k)
+        hf = self.terrain_height(info, k.feet[:, :2])  # the flat floor: 0
+        causes = self._terminations(t, sim, k, hf)
         terminated = jnp.any(jnp.stack(list(causes.values())))
-        terms = self._reward_terms(info, nxt, sim, k)
+        terms = self._reward_terms(info, nxt, sim, k, hf)
         reward = jnp.maximum(sum(terms.values()), 0.0)
         metrics = {f"reward/{name}": v for name, v in terms.items()}
         angle, x = sim.data.qpos[self.door.hinge_qadr], sim.data.qpos[0]
@@ -234,13 +200,8 @@ class Door(lg.LeggedEnv):
         metrics.update({name: end[i] - info["end"][i] for i, name in enumerate(EVAL_KEYS)})
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
         nxt = {**nxt, "end": end}
-        frame, extras = self.observe(sim.data, nxt)
-        frame = self._noisy(u_noise, frame)
-        data = self.push(sim.data, u_push, shared["step"])
-        return state.replace(
-            data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
-            terminated=terminated.astype(reward.dtype), truncated=jnp.zeros(()),
-            info=nxt, metrics=metrics)
+        return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
+                               data=self.push(sim.data, u_push, shared["step"]))
 
     def push(self, data, u: jax.Array, step: jax.Array):
         """The door task's push, every env when ``step % push_interval == 0``: root
@@ -252,52 +213,34 @@ class Door(lg.LeggedEnv):
         qvel = push_root(u[:2], data.qvel, v).at[0].add(-v * u[2])
         return data.replace(qvel=jnp.where(kick, qvel, data.qvel))
 
-    def _terminations(self, t, sim: lg.Simulated, k: lg.Kinematics) -> dict[str, jax.Array]:
-        """Each termination cause's flag (the reference's ``check_termination``)."""
-        touch = jnp.any(k.fnorm[self._term_idx] > 1.0)
-        allowed = (t <= 30) & jnp.any(k.fnorm[self._allowed_idx] > 1.0)
-        margin = 5.0 * math.pi / 180.0
-        near_limit = jnp.any((k.q < self._lower + margin) | (k.q > self._upper - margin))
-        early = (t > 3) & (t <= 30)
-        return {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
-                "stand_air": early & jnp.any(k.feet[2:, 2] > 0.06),
-                "abrupt": early & jnp.any(jnp.abs(k.q - sim.q_pre) > 0.3),
+    def _terminations(self, t, sim: lg.Simulated, k: lg.Kinematics,
+                      hf: jax.Array) -> dict[str, jax.Array]:
+        """Each termination cause's flag (the reference's ``check_termination``): the
+        shared ones (`RearStand.terminations`) and hand_down."""
+        return {**self.stand.terminations(t, sim, k, hf),
                 "hand_down": (t > self.config.before_move_forward_steps)
                 & jnp.any(k.feet[:2, 2] < self.config.hand_down_height)}
 
-    def _reward_terms(self, prev, nxt, sim: lg.Simulated,
-                      k: lg.Kinematics) -> dict[str, jax.Array]:
-        """Every reward term × its curriculum scale × dt, from the previous info and the
-        step's new info entries."""
+    def _reward_terms(self, prev, nxt, sim: lg.Simulated, k: lg.Kinematics,
+                      hf: jax.Array) -> dict[str, jax.Array]:
+        """Every reward term × its curriculum scale × dt (`rewards.scale_terms`), from the
+        previous info and the step's new info entries: the shared terms
+        (`RearStand.reward_terms`; lift_up_linear of the absolute base height) and the
+        door's feet clearance, forward motion and posture terms."""
         cfg = self.config
         t, z = nxt["t"], sim.data.qpos[2]
         c = lg.upright_cos(k.quat, cfg.upright_vec)
         body_x = lg.quat_rotate(k.quat, jnp.array([1.0, 0.0, 0.0]))
         raw = {
-            "feet_slip": rw.r_feet_slip(k.foot_v[:, :2], k.foot_w[:, 2], k.feet[:, 2]),
+            **self.stand.reward_terms(prev, nxt, sim, k, hf, c, z),
             "feet_clearance_cmd_linear": r_feet_clearance_door(k.feet[2:, 2], nxt["phase"], t),
-            "collision": rw.r_collision(nxt["contacts"], t),
-            "torque_limits": rw.r_torque_limits(sim.tau),
-            "rear_air": rw.r_rear_air(k.force[self._rear_foot_idx, 2],
-                                      k.force[self._rear_calf_idx, 2]),
-            "action_rate": rw.r_action_rate(sim.action, prev["last_action"]),
-            "action_q_diff": rw.r_action_q_diff(CYBERDOG2.joint_targets(sim.action),
-                                                sim.q_pre, t),
-            "dof_vel": rw.r_dof_vel(k.qd),
-            "dof_acc": rw.r_dof_acc(k.qd, prev["last_qvel"], self.dt),
-            "dof_pos_limits": rw.r_dof_pos_limits(k.q, *self._soft),
-            "upright": rw.r_upright(c),
-            "lift_up_linear": rw.r_lift_up_linear(z),
-            "foot_shift": rw.r_foot_shift(k.feet, nxt["feet_init"], t),
             "only_move_forward": r_only_move_forward(sim.data.qvel[0:3], z, t, cfg.desired_vel_x,
                                                      cfg.before_move_forward_steps),
             "face_forward": 1.0 - jnp.cos(k.heading),
             "not_too_upright": (jnp.arccos(jnp.clip(body_x[2], -1.0, 1.0))
                                 < cfg.too_upright_threshold).astype(z.dtype),
         }
-        scales = rw.curriculum_scales(dataclasses.asdict(cfg.reward_scales),
-                                      nxt["shared"]["cl"])
-        return {name: v * scales[name] * self.dt for name, v in raw.items()}
+        return rw.scale_terms(raw, cfg.reward_scales, self.dt, nxt["shared"]["cl"])
 
     # ------------------------------------------------------------------ curricula
     def update_shared(self, state: State) -> State:
@@ -305,10 +248,7 @@ class Door(lg.LeggedEnv):
         if not self._curriculum:
             return state
         sh = state.info["shared"]
-        done = ((state.terminated > 0) | (state.truncated > 0)).astype(jnp.float32)
-        cl = rw.update_reward_curriculum(sh["cl"][0], sh["step"][0], done,
-                                         state.info["episode_return"],
-                                         cl_step=self.config.cl_step)
+        cl, done = rs.reward_curriculum(state, self.config.cl_step)
         new_sh = {**sh, "cl": jnp.broadcast_to(cl, done.shape)}
         return state.replace(info={**state.info, "shared": new_sh})
 

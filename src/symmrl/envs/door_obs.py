@@ -7,26 +7,27 @@ Actor frame (43): gravity, forward, q − q0, last action, phase pair [2p, −2p
 φ ≤ 0.5 else 0.5 − φ), base position − env origin (world), the noisy initial door
 corner and normal (frozen at reset, world frame, z = 0), the door side one-hot ([1, 0]
 right, [0, 1] left). Critic extras (35): body-frame v ×2, ω ×0.25, μ, restitution, joint
-frictions, COM, mass offset, 9 contact flags, the hinge friction and the hinge angular
-velocity (both raw). Used by `symmrl.envs.door`.
+frictions, COM, mass offset (the CyberDog2 tasks' shared terms,
+`symmrl.envs.legged.rear_stand.PRIVILEGED_TERMS`), 9 contact flags, the hinge friction
+and the hinge angular velocity (both raw). The frame's first terms are the layer's
+(`symmrl.envs.legged.obs`). Used by `symmrl.envs.door`.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from symmrl.envs import legged as lg
+from symmrl.envs.legged import obs as lobs
+from symmrl.envs.legged import rear_stand as rs
 from symmrl.symmetry import (
     ObsSpec,
     SignedPerm,
     Term,
-    axial_vector,
     invariant,
     polar_vector,
     quadruped_joints,
-    quadruped_legs,
     swap_pair,
 )
 
@@ -39,9 +40,9 @@ TERMINATE_BODIES = CONTACT_BODIES
 ALLOWED_INITIAL = ("FL_foot", "FR_foot", "RL_foot", "RR_foot", "RL_calf", "RR_calf")
 
 FRAME_SPEC = ObsSpec((
-    Term("gravity", polar_vector(), "projected gravity Rᵀ(0, 0, −1); noise ±0.05"),
-    Term("forward", polar_vector(), "projected forward Rᵀe_x; noise ±0.05"),
-    Term("joint_pos", quadruped_joints(), "q − q0, rad; noise ±0.01"),
+    lobs.GRAVITY,
+    lobs.FORWARD,
+    lobs.JOINT_POS,
     Term("last_action", quadruped_joints(), "previous policy action"),
     # the mirror is φ → φ + 0.5, which maps [2p, −2p] to [−2p, 2p]
     Term("phase", swap_pair(), "[2p, −2p], p = φ if φ ≤ 0.5 else 0.5 − φ"),
@@ -51,24 +52,17 @@ FRAME_SPEC = ObsSpec((
     Term("side", swap_pair(), "door side one-hot: [1, 0] right, [0, 1] left"),
 ))
 EXTRAS_SPEC = ObsSpec((
-    Term("base_lin_vel", polar_vector(), "base velocity, body frame, ×2"),
-    Term("base_ang_vel", axial_vector(), "base angular velocity, body frame, ×0.25"),
-    Term("friction", invariant(1), "robot friction μ − 2"),
-    Term("restitution", invariant(1), "(e − 0.2)/0.2 (observed only)"),
-    Term("joint_friction", quadruped_legs(3), "(frictionloss − 0.055)/0.025"),
-    Term("com", polar_vector(), "base COM offset / (0.01, 1e-5, 0.01)"),
-    Term("mass", invariant(1), "base mass offset / 0.5"),
+    *rs.PRIVILEGED_TERMS,
     Term("contacts", SignedPerm.concat([invariant(1)] + [swap_pair()] * 4),
          "|F| > 0.1 N on " + ", ".join(CONTACT_BODIES)),
     Term("door_friction", invariant(1), "hinge friction, N m (raw)"),
     Term("door_ang_vel", invariant(1), "hinge angular velocity, rad/s (raw)"),
 ))
 
-NOISE_SCALE = np.zeros(FRAME_SPEC.size, np.float32)
+NOISE_SCALE = lobs.noise_vector(FRAME_SPEC, {"gravity": 0.05, "forward": 0.05,
+                                             "joint_pos": 0.01, "base_pos": 0.05})
 """Uniform obs noise half-widths per frame entry (gravity, forward 0.05; q 0.01; base
 position 0.05; none on actions, phase and the door terms, whose noise is drawn at reset)."""
-for _name, _s in (("gravity", 0.05), ("forward", 0.05), ("joint_pos", 0.01), ("base_pos", 0.05)):
-    NOISE_SCALE[FRAME_SPEC.slice(_name)] = _s
 
 
 def phase_pair(phi: jax.Array) -> jax.Array:
@@ -79,12 +73,8 @@ def phase_pair(phi: jax.Array) -> jax.Array:
 
 def observe(env: lg.LeggedEnv, data, info: dict) -> tuple[jax.Array, jax.Array]:
     """Noise-free (frame [43], extras [35]) from qpos/qvel and info (no forward)."""
-    ids = env.ids
-    quat = data.qpos[3:7]
     frame = FRAME_SPEC.build({
-        "gravity": lg.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0])),
-        "forward": lg.quat_rotate_inv(quat, jnp.array([1.0, 0.0, 0.0])),
-        "joint_pos": data.qpos[ids.qadr] - jnp.asarray(env.robot.default_pose),
+        **lobs.common_frame(env, data),
         "last_action": info["last_action"],
         "phase": phase_pair(info["phase"]),
         "base_pos": data.qpos[0:3],  # each env's origin is its world origin
@@ -92,15 +82,8 @@ def observe(env: lg.LeggedEnv, data, info: dict) -> tuple[jax.Array, jax.Array]:
         "door_normal": info["door_normal"],
         "side": info["side"],
     }, xp=jnp)
-    dr = info["dr"]
     extras = EXTRAS_SPEC.build({
-        "base_lin_vel": lg.quat_rotate_inv(quat, data.qvel[0:3]) * 2.0,
-        "base_ang_vel": data.qvel[3:6] * 0.25,
-        "friction": (dr["friction"] - 2.0)[None],
-        "restitution": ((dr["restitution"] - 0.2) / 0.2)[None],
-        "joint_friction": (dr["frictionloss"] - 0.055) / 0.025,
-        "com": dr["com"] / jnp.array([0.01, 1e-5, 0.01]),
-        "mass": (dr["base_mass"] / 0.5)[None],
+        **rs.privileged(data, info["dr"]),
         "contacts": info["contacts"],
         "door_friction": info["door"]["frictionloss"][None],
         "door_ang_vel": data.qvel[env.door.hinge_dadr][None],

@@ -126,10 +126,7 @@ class Dribble(lg.LeggedEnv):
 
     obs_spec = FRAME_SPEC
     critic_extras_spec = EXTRAS_SPEC
-    obs_size = property(lambda self: FRAME_SPEC.size)
-    critic_obs_size = property(lambda self: FRAME_SPEC.size + EXTRAS_SPEC.size)
-    episode_length = property(lambda self: self.config.episode_length)
-    history_length = property(lambda self: self.config.history_length)
+    obs_noise = dro.NOISE_SCALE
     persistent_info = ("dr", "shared", "ball")
 
     def __init__(self, config: DribbleConfig = DribbleConfig(), *, randomize: bool = True):
@@ -147,7 +144,6 @@ class Dribble(lg.LeggedEnv):
         self._shoulders = np.array([mj.body(n).id for n in SHOULDERS])
         self._soft = rw.soft_limits(np.asarray(GO1.joint_lower), np.asarray(GO1.joint_upper),
                                     config.soft_dof_pos_limit)
-        self._noise = randomize
         # per-step uniforms: ball jump (1 + 3), velocity reset (1 + 3), vision, command
         self._n_step_u = 8 + 1 + 6 + lg.motor_uniforms(config.dr, GO1.num_joints) + 1
 
@@ -198,12 +194,6 @@ class Dribble(lg.LeggedEnv):
         """Noise-free (frame [78], extras [6]) from qpos/qvel and info (no forward)."""
         return dro.observe(self, data, info)
 
-    def _noisy(self, u, frame):
-        """Adds the obs noise U(±scale) from ``u[78]`` ~ U(0, 1) (none without DR)."""
-        if not self._noise:
-            return frame
-        return frame + (2.0 * u - 1.0) * jnp.asarray(dro.NOISE_SCALE, frame.dtype)
-
     # ------------------------------------------------------------------ reset
     def reset(self, key: jax.Array) -> State:
         """A fresh episode (cheap, no `mjx.forward`): q = q0·U(0.5, 1.5), q̇ = 0, base at
@@ -247,14 +237,7 @@ class Dribble(lg.LeggedEnv):
             "action": jnp.zeros(nj), "prev_action": jnp.zeros(nj), "target": q0,
             "prev_target": q0, "last_qvel": jnp.zeros(nj),
         })
-        frame, extras = self.observe(data, info)
-        frame = self._noisy(u_noise, frame)
-        metrics = {f"reward/{f.name}": jnp.zeros(())
-                   for f in dataclasses.fields(cfg.reward_scales)}
-        metrics.update({k: jnp.zeros(()) for k in _METRICS})
-        return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
-                     reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
-                     info=info, metrics=metrics)
+        return self.first_state(data, info, u_noise, _METRICS)
 
     def carry_over(self, old: State, new: State) -> State:
         """Keeps DR, the global step and the ball's parameters (`persistent_info`); with
@@ -333,12 +316,8 @@ class Dribble(lg.LeggedEnv):
                                                    - v_ball[:2]),
             "eval/ball_distance": jnp.linalg.norm((ball - base)[:2]),
         })
-        terminated = (data.qpos[2] < cfg.terminal_height).astype(reward.dtype)
-        frame, extras = self.observe(data, nxt)
-        frame = self._noisy(u_noise, frame)
-        return state.replace(
-            data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
-            terminated=terminated, truncated=jnp.zeros(()), info=nxt, metrics=metrics)
+        terminated = data.qpos[2] < cfg.terminal_height
+        return self.next_state(state, data, nxt, u_noise, reward, terminated, metrics)
 
     def _shoulders_body_frame(self, data) -> tuple[jax.Array, jax.Array]:
         """``([2, 3], [2, 3])``: FL, FR thigh-origin positions (relative to the base) and
@@ -401,8 +380,7 @@ class Dribble(lg.LeggedEnv):
             "dribbling_ball_vel_norm": jnp.exp(-2.0 * (speed - jnp.linalg.norm(v_ball)) ** 2),
             "dribbling_ball_vel_angle": 1.0 - angle ** 2 / jnp.pi ** 2,
         }
-        scales = dataclasses.asdict(cfg.reward_scales)
-        return {name: v * scales[name] * dt for name, v in raw.items()}
+        return rw.scale_terms(raw, cfg.reward_scales, dt)
 
 
     # ------------------------------------------------------------------ viewer

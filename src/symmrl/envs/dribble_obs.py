@@ -5,7 +5,8 @@ the noise-free observation (SymmLoco ``dribbling``: the sensors of
 as in its MorphoSymm field types).
 
 Actor frame (78): ball position (body frame, z = 0, stale), gravity, forward, the 15
-commands, q − q0, q̇·0.05, a_t, a_t−1, the four feet's clocks, the timing pair.
+commands, q − q0, q̇·0.05, a_t, a_t−1, the four feet's clocks, the timing pair (gravity,
+forward and q − q0 are the layer's terms, `symmrl.envs.legged.obs`).
 Critic extras (6): base velocity (body frame), ball velocity (world frame).
 """
 
@@ -16,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from symmrl.envs import legged as lg
+from symmrl.envs.legged import obs as lobs
 from symmrl.symmetry import (
     ObsSpec,
     SignedPerm,
@@ -39,13 +41,13 @@ FRAME_SPEC = ObsSpec((
     Term("ball_pos", polar_vector(),
          "ball − base in the body frame, z = 0; updated with p = ball_obs_prob, else stale; "
          "noise ±0.05"),
-    Term("gravity", polar_vector(), "projected gravity; noise ±0.05"),
-    Term("forward", polar_vector(), "projected forward vector; noise ±0.05"),
+    lobs.GRAVITY,
+    lobs.FORWARD,
     # [vy, vx, yaw, ...]: the pseudo-vector signs (−1, +1, −1) mirror the first three
     Term("command", SignedPerm.concat([axial_vector(), invariant(12)]),
          "[vy·2, vx·2, yaw·0.25, body height·2, frequency, phase, offset, bound, duration, "
          "footswing·0.15, pitch·0.3, roll·0.3, stance width, stance length, aux]"),
-    Term("joint_pos", quadruped_joints(), "q − q0, rad; noise ±0.01"),
+    lobs.JOINT_POS,
     Term("joint_vel", quadruped_joints(), "q̇·0.05; noise ±0.075"),
     Term("action", quadruped_joints(), "a_t, the action of this step"),
     Term("last_action", quadruped_joints(), "a_t−1"),
@@ -57,11 +59,11 @@ EXTRAS_SPEC = ObsSpec((
     Term("ball_vel", polar_vector(), "ball velocity, world frame"),
 ))
 
-NOISE_SCALE = np.zeros(FRAME_SPEC.size, np.float32)
-"""Uniform obs noise half-widths per frame entry."""
-for _name, _s in (("ball_pos", 0.05), ("gravity", 0.05), ("forward", 0.05),
-                  ("joint_pos", 0.01), ("joint_vel", 0.075)):
-    NOISE_SCALE[FRAME_SPEC.slice(_name)] = _s
+NOISE_SCALE = lobs.noise_vector(FRAME_SPEC, {"ball_pos": 0.05, "gravity": 0.05,
+                                             "forward": 0.05, "joint_pos": 0.01,
+                                             "joint_vel": 0.075})
+"""Uniform obs noise half-widths per frame entry (ball position, gravity, forward 0.05;
+q 0.01; q̇ 0.075)."""
 
 
 def foot_phases(gait: jax.Array, cfg) -> jax.Array:
@@ -109,22 +111,19 @@ def ball_local(quat: jax.Array, base: jax.Array, ball: jax.Array) -> jax.Array:
 
 def observe(env, data, info: dict) -> tuple[jax.Array, jax.Array]:
     """Noise-free (frame [78], extras [6]) from qpos/qvel and info (no forward)."""
-    ids, cfg = env.ids, env.config
-    quat = data.qpos[3:7]
+    cfg = env.config
     frame = FRAME_SPEC.build({
+        **lobs.common_frame(env, data),
         "ball_pos": info["ball_obs"],
-        "gravity": lg.quat_rotate_inv(quat, jnp.array([0.0, 0.0, -1.0])),
-        "forward": lg.quat_rotate_inv(quat, jnp.array([1.0, 0.0, 0.0])),
         "command": commands(info["cmd"], cfg) * jnp.asarray(COMMAND_SCALE),
-        "joint_pos": data.qpos[ids.qadr] - jnp.asarray(env.robot.default_pose),
-        "joint_vel": data.qvel[ids.dadr] * 0.05,
+        "joint_vel": data.qvel[env.ids.dadr] * 0.05,
         "action": info["action"],
         "last_action": info["prev_action"],
         "clock": jnp.sin(2 * jnp.pi * foot_phases(info["gait"], cfg)),
         "timing": timing(info["gait"]),
     }, xp=jnp)
     extras = EXTRAS_SPEC.build({
-        "base_lin_vel": lg.quat_rotate_inv(quat, data.qvel[0:3]),
+        "base_lin_vel": lg.quat_rotate_inv(data.qpos[3:7], data.qvel[0:3]),
         "ball_vel": data.qvel[env.ball_dof:env.ball_dof + 3],
     }, xp=jnp)
     return frame, extras

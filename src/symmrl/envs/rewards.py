@@ -1,14 +1,19 @@
 """Reward terms the SymmLoco tasks share, and the negative-scale reward curriculum.
 
 Each term is a pure function of one unbatched env's quantities and returns the *raw*
-(unscaled) value; a task multiplies by scale·dt·curriculum, sums, and clips at ≥ 0
-(SymmLoco's ``legged_robot.py`` reward functions, ``only_positive_rewards``). Leg order
+(unscaled) value; a task multiplies by scale·dt·curriculum (`scale_terms`), sums, and
+clips at ≥ 0 (SymmLoco's ``legged_robot.py`` reward functions, ``only_positive_rewards``).
+The terms the three CyberDog2 tasks share, fed from an env, are
+`symmrl.envs.legged.rear_stand.RearStand.reward_terms`. Leg order
 FL, FR, RL, RR (front ``[:2]``, rear ``[2:]``). The quantities they are fed (upright
 cosine, heading, contact forces, PD targets, joint limits) come from
 `symmrl.envs.legged` and the robot (`symmrl.envs.robots.base.Robot`).
 """
 
 from __future__ import annotations
+
+import dataclasses
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -106,6 +111,27 @@ def r_feet_clearance(rear_z: jax.Array, rear_phase: jax.Array, t: jax.Array,
 
 
 # --------------------------------------------------------------------------- curriculum
+
+
+def scale_terms(raw: dict[str, jax.Array], scales: Any, dt: float,
+                cl: jax.Array | None = None) -> dict[str, jax.Array]:
+    """Every raw term × its scale × ``dt``, in the order of the fields of ``scales`` (a
+    task's reward-scales dataclass: the order the reward sums them in).
+
+    With ``cl`` the negative scales are × cl (`curriculum_scales`), the positive ones
+    arrays of the default float; without it every scale is the plain float.
+
+    Raises:
+      KeyError: a term without a scale or a scale without a term, named.
+    """
+    names = [f.name for f in dataclasses.fields(scales)]
+    if set(names) != set(raw):
+        raise KeyError(f"reward terms without a scale: {sorted(set(raw) - set(names))}; "
+                       f"scales without a term: {sorted(set(names) - set(raw))}")
+    s = dataclasses.asdict(scales)
+    if cl is not None:
+        s = curriculum_scales(s, cl)
+    return {name: raw[name] * s[name] * dt for name in names}
 
 
 def curriculum_scales(scales: dict[str, float], cl: jax.Array) -> dict[str, jax.Array]:

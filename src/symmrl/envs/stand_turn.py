@@ -5,24 +5,22 @@ This module holds the task only: commands, rewards, terminations, curricula and 
 info entries. Its config (reward scales included) is `symmrl.envs.stand_turn_config`,
 its observation terms `symmrl.envs.stand_turn_obs`, its eval protocol
 `symmrl.envs.stand_turn_eval`; the robot is the value `CYBERDOG2`; physics, DR, the
-delayed PD, contacts, pushes, `carry_over` of the physics and the mirror are
-`symmrl.envs.legged.LeggedEnv`'s.
+delayed PD, contacts, pushes, the obs noise, `carry_over` of the physics and the mirror
+are `symmrl.envs.legged.LeggedEnv`'s; the terminations, reward terms and info entries
+the three CyberDog2 tasks share are `symmrl.envs.legged.rear_stand`'s.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
-
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
 from symmrl.envs import stand_turn_obs as sto
 from symmrl.envs.base import State
-from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, RowsCols, UnitFlip
+from symmrl.envs.info_spec import InfoSpec, InfoTerm, PhaseShift, UnitFlip
+from symmrl.envs.legged import rear_stand as rs
 from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.cyberdog2 import CYBERDOG2
 from symmrl.envs.stand_turn_config import StandTurnConfig, StandTurnRewards
@@ -35,7 +33,7 @@ from symmrl.envs.stand_turn_obs import (
     TERMINATE_BODIES,
 )
 from symmrl.metrics import EPISODE_END
-from symmrl.symmetry import MDPSymmetry, negated, polar_vector
+from symmrl.symmetry import negated
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "TASK", "StandTurn", "StandTurnConfig",
            "StandTurnRewards", "make_env"]
@@ -52,11 +50,7 @@ TASK_INFO = InfoSpec((
         InfoTerm("vx", None, "commanded vx, m/s"),
         InfoTerm("vy", negated(1), "commanded vy, m/s"),
     )), "the command"),
-    InfoTerm("last_action", CYBERDOG2.joint_rep, "[12] previous action"),
-    InfoTerm("last_qvel", CYBERDOG2.joint_rep, "[12] previous joint velocities"),
-    InfoTerm("feet_init", RowsCols(CYBERDOG2.leg_rep, polar_vector()),
-             "[4, 3] foot positions at t = 1"),
-    InfoTerm("contacts", EXTRAS_SPEC.term("contacts").rep, "[11] contact flags"),
+    *rs.info_terms(CYBERDOG2, EXTRAS_SPEC.term("contacts")),
     InfoTerm("ep_track_lin", None, "this episode's Σ tracking_lin_vel reward"),
     InfoTerm("final_track_lin", None, "the last finished episode's (command curriculum)"),
 ))
@@ -81,10 +75,7 @@ class StandTurn(lg.LeggedEnv):
 
     obs_spec = FRAME_SPEC
     critic_extras_spec = EXTRAS_SPEC
-    obs_size = property(lambda self: FRAME_SPEC.size)
-    critic_obs_size = property(lambda self: FRAME_SPEC.size + EXTRAS_SPEC.size)
-    episode_length = property(lambda self: self.config.episode_length)
-    history_length = property(lambda self: self.config.history_length)
+    obs_noise = sto.NOISE_SCALE
     scene = "flat"
     """The robot's scene (``scene_<name>.xml``)."""
     task_uniforms = 0
@@ -93,14 +84,7 @@ class StandTurn(lg.LeggedEnv):
     def __init__(self, config: StandTurnConfig = StandTurnConfig(), *, randomize: bool = True):
         super().__init__(CYBERDOG2, self.scene, config, randomize=randomize)
         self.info_spec = self.legged_info + TASK_INFO
-        self._contact_idx = self.tracked_index(CONTACT_BODIES)
-        self._term_idx = self.tracked_index(TERMINATE_BODIES)
-        self._allowed_idx = self.tracked_index(ALLOWED_INITIAL)
-        self._rear_calf_idx = self.tracked_index(("RL_calf", "RR_calf"))
-        self._rear_foot_idx = self.tracked_index(("RL_foot", "RR_foot"))
-        self._lower = np.asarray(CYBERDOG2.joint_lower)
-        self._upper = np.asarray(CYBERDOG2.joint_upper)
-        self._soft = rw.soft_limits(self._lower, self._upper, 0.95)
+        self.stand = rs.RearStand(self, CONTACT_BODIES, TERMINATE_BODIES, ALLOWED_INITIAL)
         self._test = self.test_mode
         self._resample = not self._test  # commands resampled every resample_steps
         self._noise = randomize and not self._test
@@ -111,11 +95,6 @@ class StandTurn(lg.LeggedEnv):
     def test_mode(self) -> bool:
         """Evaluation commands, no curricula, pushes or obs noise (``eval_turn`` set)."""
         return self.config.eval_turn is not None
-
-    @property
-    def symmetry(self) -> MDPSymmetry:
-        frame = FRAME_SPEC.rep
-        return MDPSymmetry(frame, frame.concat(EXTRAS_SPEC.rep), CYBERDOG2.joint_rep)
 
     # ------------------------------------------------------------------ commands
     def _sample_cmd(self, u, h, cmd_range):
@@ -147,12 +126,6 @@ class StandTurn(lg.LeggedEnv):
         """Noise-free (frame [47], extras [35]) from qpos/qvel and info (no forward)."""
         return sto.observe(self, data, info)
 
-    def _noisy(self, u, frame):
-        """Adds the obs noise U(±scale) from ``u[47]`` ~ U(0, 1) (none when off)."""
-        if not self._noise:
-            return frame
-        return frame + (2.0 * u - 1.0) * jnp.asarray(sto.NOISE_SCALE, frame.dtype)
-
     # ------------------------------------------------------------------ reset
     def reset(self, key: jax.Array) -> State:
         """A fresh episode. Cheap (runs for every env every step under auto-reset): one
@@ -171,19 +144,11 @@ class StandTurn(lg.LeggedEnv):
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32),
             "clock": jnp.asarray(cfg.init_clock % 1.0, lg.default_float()), "shared": shared,
             "cmd": self._sample_cmd(u_cmd, lg.heading(data.qpos[3:7]), shared["cmd_range"]),
-            "last_action": jnp.zeros(12), "last_qvel": data.qvel[self.ids.dadr],
-            "feet_init": jnp.zeros((4, 3)), "contacts": jnp.zeros(len(CONTACT_BODIES)),
+            **self.stand.reset_info(data),
             "ep_track_lin": jnp.zeros(()), "final_track_lin": jnp.zeros(()),
         })
-        frame, extras = self.observe(data, info)
-        frame = self._noisy(u_noise, frame)
-        metrics = {f"reward/{f.name}": jnp.zeros(())
-                   for f in dataclasses.fields(cfg.reward_scales)}
-        keys = (*_EVAL_KEYS, *_TERM_KEYS, *_END_KEYS, *self.extra_metrics)
-        metrics.update({k: jnp.zeros(()) for k in keys})
-        return State(data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]),
-                     reward=jnp.zeros(()), terminated=jnp.zeros(()), truncated=jnp.zeros(()),
-                     info=info, metrics=metrics)
+        return self.first_state(data, info, u_noise,
+                                (*_EVAL_KEYS, *_TERM_KEYS, *_END_KEYS, *self.extra_metrics))
 
     extra_metrics: tuple[str, ...] = ()
     """A subclass's further ``metrics`` keys (zeros at reset, set by its `step`)."""
@@ -232,12 +197,10 @@ class StandTurn(lg.LeggedEnv):
         nxt = {
             **info, **sim.info, "key": key, "t": t, "shared": shared, "cmd": cmd,
             "clock": jnp.mod(info["clock"] + 2.5 * self.dt, 1.0),
-            "last_action": sim.action, "last_qvel": k.qd,
-            "feet_init": jnp.where(t == 1, k.feet, info["feet_init"]),
-            "contacts": (k.fnorm[self._contact_idx] > 0.1).astype(k.fnorm.dtype),
+            **self.stand.step_info(info, t, sim, k),
         }
         hf = self.terrain_height(info, k.feet[:, :2])
-        causes = self._terminations(t, sim, k, hf)
+        causes = self.stand.terminations(t, sim, k, hf)
         terminated = jnp.any(jnp.stack(list(causes.values())))
 
         c = lg.upright_cos(k.quat, cfg.upright_vec)
@@ -256,27 +219,8 @@ class StandTurn(lg.LeggedEnv):
 
         ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
         nxt = {**nxt, "ep_track_lin": ep_lin, "final_track_lin": ep_lin}
-        frame, extras = self.observe(sim.data, nxt)
-        frame = self._noisy(u_noise, frame)
-        data = self.push(sim.data, u_push, shared["step"])
-        return state.replace(
-            data=data, obs=frame, critic_obs=jnp.concatenate([frame, extras]), reward=reward,
-            terminated=terminated.astype(reward.dtype), truncated=jnp.zeros(()),
-            info=nxt, metrics=metrics)
-
-    def _terminations(self, t, sim: lg.Simulated, k: lg.Kinematics,
-                      hf: jax.Array) -> dict[str, jax.Array]:
-        """Each termination cause's flag (the reference's, with 30 steps to stand up);
-        ``hf [L]`` is the terrain height under each foot (`terrain_height`)."""
-        touch = jnp.any(k.fnorm[self._term_idx] > 1.0)
-        allowed = (t <= 30) & jnp.any(k.fnorm[self._allowed_idx] > 1.0)
-        margin = 5.0 * math.pi / 180.0
-        near_limit = jnp.any((k.q < self._lower + margin) | (k.q > self._upper - margin))
-        early = (t > 3) & (t <= 30)
-        stand_air = early & jnp.any(k.feet[2:, 2] - hf[2:] > 0.06)
-        abrupt = early & jnp.any(jnp.abs(k.q - sim.q_pre) > 0.3)
-        return {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
-                "stand_air": stand_air, "abrupt": abrupt}
+        return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
+                               data=self.push(sim.data, u_push, shared["step"]))
 
     def _end_metrics(self, t, terminated, causes, k: lg.Kinematics, dtype) -> dict:
         """How an episode ended (logged as ``episode/...`` over the episodes that ended):
@@ -285,7 +229,7 @@ class StandTurn(lg.LeggedEnv):
         (t ≤ 31: did not rise in time; the checks of the first 30 steps) against
         ``terminated_late`` (fell after standing up)."""
         end = {f"terminated_by/{n}": v & terminated for n, v in causes.items()}
-        touched = (k.fnorm[self._term_idx] > 1.0) & causes["contact"]
+        touched = (k.fnorm[self.stand.term_idx] > rs.TOUCH) & causes["contact"]
         end.update({f"terminated_by/contact_{b}": touched[i]
                     for i, b in enumerate(TERMINATE_BODIES)})
         end["terminated_early"] = terminated & (t <= 31)
@@ -294,38 +238,25 @@ class StandTurn(lg.LeggedEnv):
 
     def _reward_terms(self, prev, nxt, c, err_h, sim: lg.Simulated, k: lg.Kinematics,
                       hf: jax.Array) -> dict[str, jax.Array]:
-        """Every reward term × its curriculum scale × dt, from the previous info, the
-        step's new info entries, the upright cosine, the heading error and the terrain
-        height under each foot ``hf [L]``; heights are above the terrain (the base's
-        above the mean under the rear feet), as the reference's."""
+        """Every reward term × its curriculum scale × dt (`rewards.scale_terms`), from the
+        previous info, the step's new info entries, the upright cosine, the heading error
+        and the terrain height under each foot ``hf [L]``: the shared terms
+        (`RearStand.reward_terms`) and stand_turn's feet clearance and tracking; heights
+        are above the terrain (the base's above the mean under the rear feet), as the
+        reference's."""
         t, cmd, clock = nxt["t"], nxt["cmd"], nxt["clock"]
         z = sim.data.qpos[2] - jnp.mean(hf[2:])
         gate = (c > 0.9) * (jnp.clip(z, 0.25, 0.35) - 0.25) / 0.1
         v_yaw = lg.quat_rotate_inv(lg.yaw_quat(k.quat), sim.data.qvel[0:3])
         raw = {
-            "feet_slip": rw.r_feet_slip(k.foot_v[:, :2], k.foot_w[:, 2], k.feet[:, 2] - hf),
+            **self.stand.reward_terms(prev, nxt, sim, k, hf, c, z),
             "feet_clearance_cmd_linear": rw.r_feet_clearance(
                 k.feet[2:, 2], jnp.stack([clock, clock + 0.5]), t, hf[2:]),
-            "collision": rw.r_collision(nxt["contacts"], t),
-            "torque_limits": rw.r_torque_limits(sim.tau),
             "tracking_lin_vel": jnp.exp(-((cmd["vx"] - v_yaw[0]) ** 2
                                           + (cmd["vy"] - v_yaw[1]) ** 2) / 0.05) * gate,
             "tracking_ang_vel": jnp.exp(-((err_h / jnp.pi) ** 2) / 0.05) * gate,
-            "rear_air": rw.r_rear_air(k.force[self._rear_foot_idx, 2],
-                                      k.force[self._rear_calf_idx, 2]),
-            "action_rate": rw.r_action_rate(sim.action, prev["last_action"]),
-            "action_q_diff": rw.r_action_q_diff(CYBERDOG2.joint_targets(sim.action),
-                                                sim.q_pre, t),
-            "dof_vel": rw.r_dof_vel(k.qd),
-            "dof_acc": rw.r_dof_acc(k.qd, prev["last_qvel"], self.dt),
-            "dof_pos_limits": rw.r_dof_pos_limits(k.q, *self._soft),
-            "upright": rw.r_upright(c),
-            "lift_up_linear": rw.r_lift_up_linear(z),
-            "foot_shift": rw.r_foot_shift(k.feet, nxt["feet_init"], t, hf[2:, None]),
         }
-        scales = rw.curriculum_scales(dataclasses.asdict(self.config.reward_scales),
-                                      nxt["shared"]["cl"])
-        return {name: v * scales[name] * self.dt for name, v in raw.items()}
+        return rw.scale_terms(raw, self.config.reward_scales, self.dt, nxt["shared"]["cl"])
 
     # ------------------------------------------------------------------ curricula
     def update_shared(self, state: State) -> State:
@@ -334,10 +265,8 @@ class StandTurn(lg.LeggedEnv):
             return state
         cfg = self.config
         sh = state.info["shared"]
-        done = ((state.terminated > 0) | (state.truncated > 0)).astype(jnp.float32)
+        cl, done = rs.reward_curriculum(state, cfg.cl_step)
         step = sh["step"][0]
-        cl = rw.update_reward_curriculum(
-            sh["cl"][0], step, done, state.info["episode_return"], cl_step=cfg.cl_step)
         n = jnp.sum(done)
         lin = jnp.sum(done * state.info["final_track_lin"]) / jnp.maximum(n, 1.0)
         good = lin / cfg.episode_length > 0.8 * cfg.reward_scales.tracking_lin_vel * self.dt

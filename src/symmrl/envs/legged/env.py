@@ -3,7 +3,8 @@
 Built from a `Robot` value, a scene name and a `LeggedConfig`, it owns: the model
 (the robot's physics profile and solver fields, nominal DR, geometric contacts), the
 reset of the physics state, DR (`model`), the delayed PD loop (`simulate`), contact
-forces (`contacts`), feet kinematics (`feet`), pushes (`push`), `carry_over` of the
+forces (`contacts`), feet kinematics (`feet`), pushes (`push`), the obs noise and the
+`State` a reset or a step returns (`first_state`, `next_state`), `carry_over` of the
 physics state across auto-resets, and a generic `mirror_state` driven by the robot's
 representations and the task's `InfoSpec`. A task subclasses it and adds commands,
 observations, rewards, terminations and curricula (`symmrl.envs.stand_turn`).
@@ -12,6 +13,8 @@ observations, rewards, terminations and curricula (`symmrl.envs.stand_turn`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+from collections.abc import Iterable
 from typing import NamedTuple
 
 import jax
@@ -43,6 +46,7 @@ from symmrl.envs.legged.dr import (
 from symmrl.envs.legged.geometry import heading
 from symmrl.envs.legged.ids import robot_ids, tracked_index
 from symmrl.envs.robots.base import Robot
+from symmrl.symmetry import MDPSymmetry
 
 ACTION_CLIP = 100.0
 """Actions are clipped to ±this (the reference's ``clip_actions``: effectively none)."""
@@ -100,6 +104,11 @@ class Kinematics(NamedTuple):
 class LeggedEnv(Env):
     """A robot in an MJX scene (pure, unbatched); tasks subclass it.
 
+    A task declares its actor frame and critic extras (the class attributes
+    ``obs_spec``, ``critic_extras_spec``, `obs_noise`), an ``observe(data, info) ->
+    (frame, extras)`` and a config with ``episode_length``, ``history_length`` and a
+    ``reward_scales`` dataclass; the sizes, the symmetry and the obs noise follow.
+
     Attributes:
       robot, config, randomize: as built.
       ids: the model's ids (`symmrl.envs.legged.ids.RobotIds`).
@@ -117,6 +126,10 @@ class LeggedEnv(Env):
     flat_terrain: bool = True
     """The ground is the floor plane z = 0: `terrain_height` is 0 and the delay's swing
     test skips the query. A task on a terrain sets False and overrides `terrain_height`."""
+    obs_noise: np.ndarray | None = None
+    """``[frame]`` the half-widths of the uniform noise on each actor frame entry (the
+    task's ``NOISE_SCALE``); `noisy` adds it while ``_noise`` is on (DR on; a task may
+    turn it off, e.g. in its test mode)."""
 
     def __init__(self, robot: Robot, scene: str, config: LeggedConfig, *,
                  randomize: bool = True):
@@ -149,6 +162,7 @@ class LeggedEnv(Env):
         self._data0 = mjx.make_data(self.mjx_model)
         self.dt = robot.ctrl_dt
         self._push = randomize and config.push
+        self._noise = randomize
         # other free bodies of the scene (a ball): the mirror acts on them as on the root
         free = [j for j in range(mj.njnt) if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
                 and mj.jnt_bodyid[j] != ids.trunk]
@@ -166,6 +180,17 @@ class LeggedEnv(Env):
              if self._actuator_state else ()))
 
     action_size = property(lambda self: self.robot.num_joints)
+    obs_size = property(lambda self: self.obs_spec.size)
+    critic_obs_size = property(lambda self: self.obs_spec.size + self.critic_extras_spec.size)
+    episode_length = property(lambda self: self.config.episode_length)
+    history_length = property(lambda self: self.config.history_length)
+
+    @property
+    def symmetry(self) -> MDPSymmetry:
+        """The actor frame's, frame ⊕ extras' and the robot's joint representations."""
+        frame = self.obs_spec.rep
+        return MDPSymmetry(frame, frame.concat(self.critic_extras_spec.rep),
+                           self.robot.joint_rep)
 
     def model(self, info: dict) -> mjx.Model:
         """This env's model: DR parameters written in (the nominal model when off)."""
@@ -228,7 +253,53 @@ class LeggedEnv(Env):
         data = old.data.replace(**{k: getattr(new.data, k) for k in DATA_INPUTS})
         return super().carry_over(old, new.replace(data=data))
 
+    def first_state(self, data: mjx.Data, info: dict, u_noise: jax.Array,
+                    metrics: Iterable[str]) -> State:
+        """The `State` a reset returns: `observation` of ``data`` and ``info``, zero
+        reward and done flags, and zero metrics: ``reward/<term>`` for every field of the
+        config's ``reward_scales`` and the task's other ``metrics`` keys."""
+        obs, critic_obs = self.observation(data, info, u_noise)
+        zeros = {f"reward/{f.name}": jnp.zeros(())
+                 for f in dataclasses.fields(self.config.reward_scales)}
+        zeros.update({k: jnp.zeros(()) for k in metrics})
+        return State(data=data, obs=obs, critic_obs=critic_obs, reward=jnp.zeros(()),
+                     terminated=jnp.zeros(()), truncated=jnp.zeros(()), info=info,
+                     metrics=zeros)
+
+    # ------------------------------------------------------------------ observation
+    def observe(self, data: mjx.Data, info: dict) -> tuple[jax.Array, jax.Array]:
+        """The task's noise-free ``(frame, extras)`` from ``data`` and ``info``."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement observe")
+
+    def noisy(self, u: jax.Array, frame: jax.Array) -> jax.Array:
+        """``frame`` plus the obs noise U(±`obs_noise`) from ``u [frame]`` ~ U(0, 1) (the
+        frame itself while the noise is off)."""
+        if not self._noise:
+            return frame
+        return frame + (2.0 * u - 1.0) * jnp.asarray(self.obs_noise, frame.dtype)
+
+    def observation(self, data: mjx.Data, info: dict,
+                    u_noise: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """``(obs, critic_obs)``: the task's ``observe(data, info)`` frame with the obs
+        noise (`noisy`), and that frame ⊕ the critic extras."""
+        frame, extras = self.observe(data, info)
+        frame = self.noisy(u_noise, frame)
+        return frame, jnp.concatenate([frame, extras])
+
     # ------------------------------------------------------------------ step
+    def next_state(self, state: State, observed: mjx.Data, info: dict, u_noise: jax.Array,
+                   reward: jax.Array, terminated: jax.Array, metrics: dict,
+                   data: mjx.Data | None = None) -> State:
+        """The `State` a step returns: `observation` of ``observed`` and the new ``info``;
+        the physics ``data`` (default ``observed``; e.g. after a `push`, which the
+        observation does not see); ``terminated`` in the reward's dtype; never truncated
+        (the time limit is `EpisodeLimit`'s)."""
+        obs, critic_obs = self.observation(observed, info, u_noise)
+        return state.replace(
+            data=observed if data is None else data, obs=obs, critic_obs=critic_obs,
+            reward=reward, terminated=terminated.astype(reward.dtype),
+            truncated=jnp.zeros(()), info=info, metrics=metrics)
+
     def simulate(self, state: State, action: jax.Array) -> Simulated:
         """The physics of one policy step: the delayed PD loop on this env's model."""
         info = state.info
