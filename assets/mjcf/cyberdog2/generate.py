@@ -1,12 +1,10 @@
 """Generate ``cyberdog2.xml`` from the CyberDog2 URDF numbers (run: ``python generate.py``).
 
 The numbers below are transcribed from the reference ``cyberdog2.urdf``; nothing is
-parsed at run time. The script owns two computations that are easy to get wrong by hand:
-
-* **merging** the massless-joint links (rotors, imu_link) into their parents with the
-  parallel-axis theorem, giving one ``<inertial>`` per MuJoCo body;
-* **symmetrizing** every left/right pair (and the trunk with itself) so that the model
-  is exactly mirror symmetric about the trunk's x-z plane (see README.md).
+parsed at run time. Merging the massless-joint links (rotors, imu_link) into their
+parents, symmetrizing every left/right pair (and the trunk with itself) and the file's
+layout are the quadruped generators' shared code (``../quadruped_mjcf.py``: `merge`,
+`symmetrize`, `leg_xml`, `robot_xml`); see README.md for the modelling decisions.
 
 Output is deterministic; ``tests/test_robot.py`` checks the committed XML matches it.
 """
@@ -14,17 +12,13 @@ Output is deterministic; ``tests/test_robot.py`` checks the committed XML matche
 from __future__ import annotations
 
 import pathlib
-
-import numpy as np
+import runpy
+import types
 
 HERE = pathlib.Path(__file__).resolve().parent
-LEGS = ("FL", "FR", "RL", "RR")  # qpos order (the URDF lists FR, FL, RR, RL)
-MIRROR = np.diag([1.0, -1.0, 1.0])  # the sagittal reflection, in every link frame used here
-
-
-def inertia(ixx, iyy, izz, ixy=0.0, ixz=0.0, iyz=0.0) -> np.ndarray:
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
+# the generators' shared code, run from its file (sys.path untouched)
+_Q = types.SimpleNamespace(**runpy.run_path(str(HERE.parent / "quadruped_mjcf.py")))
+inertia, merge, fmt = _Q.inertia, _Q.merge, _Q.fmt
 
 ROTOR = (0.0567, inertia(2.53e-05, 2.53e-05, 4.78e-05))
 
@@ -59,51 +53,11 @@ CALF = (0.116, (-0.0006, 4.72e-05, -0.0893),
 FOOT = (0.06, (0.0, 0.0, 0.0), inertia(9.6e-06, 9.6e-06, 9.6e-06))
 
 
-def merge(parts: list) -> tuple[float, np.ndarray, np.ndarray]:
-    """Combine rigid parts (mass, com, I_com) into one: total mass, COM, inertia about COM."""
-    mass = sum(m for m, _, _ in parts)
-    com = sum(m * np.asarray(c) for m, c, _ in parts) / mass
-    total = np.zeros((3, 3))
-    for m, c, i in parts:
-        d = np.asarray(c) - com
-        total += i + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return mass, com, total
-
-
-def mirror(body: tuple) -> tuple:
-    m, c, i = body
-    return m, MIRROR @ c, MIRROR @ i @ MIRROR
-
-
-def symmetrize(left: tuple, right: tuple) -> tuple[tuple, tuple]:
-    """Average left with the mirror image of right; return (left', mirror(left'))."""
-    lm, lc, li = left
-    rm, rc, ri = mirror(right)
-    avg = (0.5 * (lm + rm), 0.5 * (lc + rc), 0.5 * (li + ri))
-    return avg, mirror(avg)
-
-
 def merged_bodies() -> dict[str, tuple]:
     """Every MuJoCo body's (mass, com, inertia) after merging and symmetrizing."""
-    bodies = {"trunk": symmetrize(merge([TRUNK, IMU]), merge([TRUNK, IMU]))[0]}
-    for front in "FR":
-        left, right = front + "L", front + "R"
-        for part, fn in (("hip", hip_parts), ("thigh", thigh_parts)):
-            bodies[f"{left}_{part}"], bodies[f"{right}_{part}"] = symmetrize(
-                merge(fn(left)), merge(fn(right)))
-        bodies[f"{left}_calf"], bodies[f"{right}_calf"] = symmetrize(CALF, CALF)
-        bodies[f"{left}_foot"], bodies[f"{right}_foot"] = symmetrize(FOOT, FOOT)
-    return bodies
-
-
-def fmt(v) -> str:
-    return " ".join(f"{x:.9g}" if abs(x) > 1e-15 else "0" for x in np.ravel(v))
-
-
-def inertial(body: tuple) -> str:
-    m, c, i = body
-    full = [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
-    return f'<inertial pos="{fmt(c)}" mass="{m:.9g}" fullinertia="{fmt(full)}"/>'
+    return _Q.symmetric_bodies(merge([TRUNK, IMU]), {
+        "hip": lambda leg: merge(hip_parts(leg)), "thigh": lambda leg: merge(thigh_parts(leg)),
+        "calf": lambda leg: CALF, "foot": lambda leg: FOOT})
 
 
 THIGH_RANGE = {"F": "-2.79252680319 1.32645023152", "R": "-3.14159265359 0.977384381117"}
@@ -112,92 +66,44 @@ THIGH_RANGE = {"F": "-2.79252680319 1.32645023152", "R": "-3.14159265359 0.97738
 def leg_xml(leg: str, b: dict[str, tuple]) -> str:
     x = 0.164 if leg[0] == "F" else -0.164
     sy = 1.0 if leg[1] == "L" else -1.0
-    return f"""
-      <body name="{leg}_hip" pos="{fmt([x, 0.042 * sy, 0])}">
-        {inertial(b[leg + '_hip'])}
-        <joint name="{leg}_hip_joint" class="hip"/>
-        <geom name="{leg}_hip_visual" class="visual" type="cylinder" size="0.039 0.0175"
-              pos="{fmt([0, 0.059 * sy, 0])}" zaxis="0 1 0"/>
-        <body name="{leg}_thigh" pos="{fmt([0, 0.094 * sy, 0])}" quat="0 0 0 1">
-          {inertial(b[leg + '_thigh'])}
-          <joint name="{leg}_thigh_joint" class="thigh" range="{THIGH_RANGE[leg[0]]}"/>
-          <geom name="{leg}_thigh" class="collision" type="capsule" size="0.015"
-                fromto="0 0 -0.015 0 0 -0.105"/>
-          <body name="{leg}_calf" pos="0 0 -0.12">
-            {inertial(b[leg + '_calf'])}
-            <joint name="{leg}_calf_joint" class="calf"/>
-            <geom name="{leg}_calf" class="collision" type="sphere" size="0.016"
-                  pos="0.01 0 -0.007"/>
-            <geom name="{leg}_calf_rod" class="inactive" type="capsule" size="0.008"
-                  fromto="0 0 -0.008 0 0 -0.1754"/>
-            <body name="{leg}_foot" pos="-0.0055 0 -0.17391">
-              {inertial(b[leg + '_foot'])}
-              <geom name="{leg}_foot" class="collision" type="sphere" size="0.019"/>
-              <site name="{leg}_foot" size="0.01"/>
-            </body>
-          </body>
-        </body>
-      </body>"""
+    return _Q.leg_xml(
+        leg, b, hip_pos=[x, 0.042 * sy, 0],
+        hip_geoms=[f'<geom name="{leg}_hip_visual" class="visual" type="cylinder" '
+                   f'size="0.039 0.0175"\n      pos="{fmt([0, 0.059 * sy, 0])}" zaxis="0 1 0"/>'],
+        thigh_pos=[0, 0.094 * sy, 0], thigh_attrs=' quat="0 0 0 1"',
+        thigh_joint_attrs=f' range="{THIGH_RANGE[leg[0]]}"',
+        thigh_geoms=[f'<geom name="{leg}_thigh" class="collision" type="capsule" size="0.015"'
+                     '\n      fromto="0 0 -0.015 0 0 -0.105"/>'],
+        calf_pos=[0, 0, -0.12],
+        calf_geoms=[f'<geom name="{leg}_calf" class="collision" type="sphere" size="0.016"'
+                    '\n      pos="0.01 0 -0.007"/>',
+                    f'<geom name="{leg}_calf_rod" class="inactive" type="capsule" size="0.008"'
+                    '\n      fromto="0 0 -0.008 0 0 -0.1754"/>'],
+        foot_pos=[-0.0055, 0, -0.17391], foot_radius=0.019)
 
 
 def robot_xml() -> str:
     b = merged_bodies()
-    legs = "".join(leg_xml(leg, b) for leg in LEGS)
-    motors = "\n".join(f'    <position name="{leg}_{j}" class="cyberdog2" joint="{leg}_{j}_joint"/>'
-                       for leg in LEGS for j in ("hip", "thigh", "calf"))
-    return f"""<!-- CyberDog2 for MuJoCo/MJX. GENERATED by generate.py from the URDF numbers:
-     edit generate.py, not this file. Modelling decisions: README.md. -->
-<mujoco model="cyberdog2">
-  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-
-  <option timestep="0.005" iterations="2" ls_iterations="4" integrator="implicitfast"/>
-
-  <default>
-    <default class="cyberdog2">
-      <geom contype="0" conaffinity="0" condim="3" friction="2 0.005 0.0001"/>
-      <joint damping="0" frictionloss="0" armature="0" limited="true"/>
-      <!-- actuator_force = clip(kp (ctrl - q) - kv qdot, +-12): the reference PD law, with
-           ctrl = joint target; implicitfast integrates the kv term implicitly -->
-      <position kp="30" kv="3" ctrllimited="false" forcerange="-12 12" gear="1"/>
-      <default class="hip">
-        <joint axis="1 0 0" range="-0.680678408278 0.680678408278"/>
-      </default>
-      <default class="thigh">
-        <joint axis="0 1 0"/>
-      </default>
-      <default class="calf">
-        <joint axis="0 1 0" range="0.523598775598 2.53072741539"/>
-      </default>
-      <!-- robot collision geoms touch the floor (contype 1) and nothing else -->
-      <default class="collision">
-        <geom contype="0" conaffinity="1" group="3" rgba="0.9 0.5 0.1 0.5"/>
-      </default>
-      <default class="inactive">
-        <geom contype="0" conaffinity="0" group="3" rgba="0.5 0.5 0.5 0.3"/>
-      </default>
-      <default class="visual">
-        <geom contype="0" conaffinity="0" group="2" rgba="0.8 0.8 0.8 1"/>
-      </default>
-    </default>
-  </default>
-
-  <worldbody>
-    <body name="trunk" pos="0 0 0.3" childclass="cyberdog2">
-      {inertial(b['trunk'])}
-      <freejoint name="root"/>
-      <geom name="trunk" class="collision" type="box" size="0.118 0.095 0.0545"/>
-      <geom name="head" class="collision" type="capsule" size="0.02"
-            fromto="0.238 0 0.12 0.274 0 0.12"/>
-      <geom name="head_top" class="collision" type="sphere" size="0.02" pos="0.225 0 0.18"/>
-      <site name="imu" pos="0.0334 0 0.0510469" size="0.01"/>{legs}
-    </body>
-  </worldbody>
-
-  <actuator>
-{motors}
-  </actuator>
-</mujoco>
-"""
+    return _Q.robot_xml(
+        model="cyberdog2", title="CyberDog2", bodies=b,
+        legs="".join(leg_xml(leg, b) for leg in _Q.LEGS), friction="2 0.005 0.0001",
+        servo_note="actuator_force = clip(kp (ctrl - q) - kv qdot, +-12): the reference PD "
+                   "law, with\n     ctrl = joint target; implicitfast integrates the kv term "
+                   "implicitly",
+        kp=30, kv=3, torque_limit=12,
+        joint_ranges={"hip": "-0.680678408278 0.680678408278", "thigh": None,
+                      "calf": "0.523598775598 2.53072741539"},
+        classes=[("robot collision geoms touch the floor (contype 1) and nothing else",
+                  "collision", 'contype="0" conaffinity="1" group="3" rgba="0.9 0.5 0.1 0.5"'),
+                 (None, "inactive", 'contype="0" conaffinity="0" group="3" rgba="0.5 0.5 0.5 0.3"'),
+                 (None, "visual", 'contype="0" conaffinity="0" group="2" rgba="0.8 0.8 0.8 1"')],
+        trunk_z=0.3,
+        trunk_geoms=['<geom name="trunk" class="collision" type="box" size="0.118 0.095 0.0545"/>',
+                     '<geom name="head" class="collision" type="capsule" size="0.02"'
+                     '\n      fromto="0.238 0 0.12 0.274 0 0.12"/>',
+                     '<geom name="head_top" class="collision" type="sphere" size="0.02" '
+                     'pos="0.225 0 0.18"/>'],
+        imu_pos=[0.0334, 0, 0.0510469])
 
 
 def main() -> None:

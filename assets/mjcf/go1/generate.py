@@ -2,34 +2,24 @@
 
 The numbers are transcribed from the reference ``go1.urdf`` (SymmLoco branch
 ``dribbling``, ``dribblebot/resources/robots/go1/urdf/go1.urdf``); nothing is parsed at
-run time. Merging fixed links (parallel-axis theorem) and symmetrizing left/right pairs
-reuse CyberDog2's generator (``../cyberdog2/generate.py``: `merge`, `symmetrize`), so
-both robots are built the same way; see README.md for the modelling decisions.
+run time. Merging fixed links (parallel-axis theorem), symmetrizing left/right pairs and
+the file's layout are the quadruped generators' shared code (``../quadruped_mjcf.py``:
+`merge`, `symmetrize`, `leg_xml`, `robot_xml`), so both robots are built the same way;
+see README.md for the modelling decisions.
 
 Output is deterministic; ``tests/test_go1.py`` checks the committed XML matches it.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import pathlib
+import runpy
+import types
 
 HERE = pathlib.Path(__file__).resolve().parent
-
-
-def _cyberdog2_generator():
-    spec = importlib.util.spec_from_file_location("cyberdog2_generate",
-                                                  HERE.parent / "cyberdog2" / "generate.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_CD = _cyberdog2_generator()
-inertia, merge, symmetrize, fmt, inertial = (_CD.inertia, _CD.merge, _CD.symmetrize, _CD.fmt,
-                                             _CD.inertial)
-
-LEGS = ("FL", "FR", "RL", "RR")  # qpos order (the URDF lists FR, FL, RR, RL)
+# the generators' shared code, run from its file (sys.path untouched)
+_Q = types.SimpleNamespace(**runpy.run_path(str(HERE.parent / "quadruped_mjcf.py")))
+inertia, merge, fmt = _Q.inertia, _Q.merge, _Q.fmt
 
 # (mass, com, inertia about com) in the link frame, from the URDF.
 TRUNK = (4.8, (0.011611, 0.004437, 0.000108),
@@ -62,100 +52,46 @@ def thigh(leg: str) -> tuple:
 
 def merged_bodies() -> dict[str, tuple]:
     """Every MuJoCo body's (mass, com, inertia) after merging and symmetrizing."""
-    trunk = merge([TRUNK, IMU])
-    bodies = {"trunk": symmetrize(trunk, trunk)[0]}
-    for front in "FR":
-        left, right = front + "L", front + "R"
-        bodies[f"{left}_hip"], bodies[f"{right}_hip"] = symmetrize(hip(left), hip(right))
-        bodies[f"{left}_thigh"], bodies[f"{right}_thigh"] = symmetrize(thigh(left), thigh(right))
-        bodies[f"{left}_calf"], bodies[f"{right}_calf"] = symmetrize(CALF, CALF)
-        bodies[f"{left}_foot"], bodies[f"{right}_foot"] = symmetrize(FOOT, FOOT)
-    return bodies
+    return _Q.symmetric_bodies(merge([TRUNK, IMU]), {
+        "hip": hip, "thigh": thigh, "calf": lambda leg: CALF, "foot": lambda leg: FOOT})
 
 
 def leg_xml(leg: str, b: dict[str, tuple]) -> str:
     x = 0.1881 if leg[0] == "F" else -0.1881
     sy = 1.0 if leg[1] == "L" else -1.0
-    return f"""
-      <body name="{leg}_hip" pos="{fmt([x, 0.04675 * sy, 0])}">
-        {inertial(b[leg + '_hip'])}
-        <joint name="{leg}_hip_joint" class="hip"/>
-        <geom name="{leg}_hip" class="ball_only" type="cylinder" size="0.046 0.02"
-              pos="{fmt([0, 0.045 * sy, 0])}" zaxis="0 1 0"/>
-        <body name="{leg}_thigh" pos="{fmt([0, 0.08 * sy, 0])}">
-          {inertial(b[leg + '_thigh'])}
-          <joint name="{leg}_thigh_joint" class="thigh"/>
-          <geom name="{leg}_thigh" class="collision" type="capsule" size="0.017"
-                fromto="0 0 -0.017 0 0 -0.196"/>
-          <body name="{leg}_calf" pos="0 0 -0.213">
-            {inertial(b[leg + '_calf'])}
-            <joint name="{leg}_calf_joint" class="calf"/>
-            <geom name="{leg}_calf" class="collision" type="capsule" size="0.008"
-                  fromto="0 0 -0.008 0 0 -0.205"/>
-            <body name="{leg}_foot" pos="0 0 -0.213">
-              {inertial(b[leg + '_foot'])}
-              <geom name="{leg}_foot" class="collision" type="sphere" size="0.02"/>
-              <site name="{leg}_foot" size="0.01"/>
-            </body>
-          </body>
-        </body>
-      </body>"""
+    return _Q.leg_xml(
+        leg, b, hip_pos=[x, 0.04675 * sy, 0],
+        hip_geoms=[f'<geom name="{leg}_hip" class="ball_only" type="cylinder" size="0.046 0.02"'
+                   f'\n      pos="{fmt([0, 0.045 * sy, 0])}" zaxis="0 1 0"/>'],
+        thigh_pos=[0, 0.08 * sy, 0],
+        thigh_geoms=[f'<geom name="{leg}_thigh" class="collision" type="capsule" size="0.017"'
+                     '\n      fromto="0 0 -0.017 0 0 -0.196"/>'],
+        calf_pos=[0, 0, -0.213],
+        calf_geoms=[f'<geom name="{leg}_calf" class="collision" type="capsule" size="0.008"'
+                    '\n      fromto="0 0 -0.008 0 0 -0.205"/>'],
+        foot_pos=[0, 0, -0.213], foot_radius=0.02)
 
 
 def robot_xml() -> str:
     b = merged_bodies()
-    legs = "".join(leg_xml(leg, b) for leg in LEGS)
-    motors = "\n".join(f'    <position name="{leg}_{j}" class="go1" joint="{leg}_{j}_joint"/>'
-                       for leg in LEGS for j in ("hip", "thigh", "calf"))
-    return f"""<!-- Unitree Go1 for MuJoCo/MJX. GENERATED by generate.py from the URDF numbers:
-     edit generate.py, not this file. Modelling decisions: README.md. -->
-<mujoco model="go1">
-  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-
-  <option timestep="0.005" iterations="2" ls_iterations="4" integrator="implicitfast"/>
-
-  <default>
-    <default class="go1">
-      <geom contype="0" conaffinity="0" condim="3" friction="1 0.005 0.0001"/>
-      <joint damping="0" frictionloss="0" armature="0" limited="true"/>
-      <!-- actuator_force = clip(kp (ctrl - q) - kv qdot, +-33.5): the PD law that stands in
-           for the reference's actuator net; implicitfast integrates the kv term implicitly -->
-      <position kp="20" kv="0.5" ctrllimited="false" forcerange="-33.5 33.5" gear="1"/>
-      <default class="hip">
-        <joint axis="1 0 0" range="-0.802851455917 0.802851455917"/>
-      </default>
-      <default class="thigh">
-        <joint axis="0 1 0" range="-1.0471975512 4.18879020479"/>
-      </default>
-      <default class="calf">
-        <joint axis="0 1 0" range="-2.69653369433 -0.916297857297"/>
-      </default>
-      <!-- touch the floor (contype 1) and the ball (contype 3); nothing else -->
-      <default class="collision">
-        <geom contype="0" conaffinity="1" group="3" rgba="0.9 0.5 0.1 0.5"/>
-      </default>
-      <!-- touch the ball only (its contype has bit 2): hips, which meet the floor only
-           after a fall that ends the episode -->
-      <default class="ball_only">
-        <geom contype="0" conaffinity="2" group="3" rgba="0.5 0.5 0.9 0.5"/>
-      </default>
-    </default>
-  </default>
-
-  <worldbody>
-    <body name="trunk" pos="0 0 0.34" childclass="go1">
-      {inertial(b['trunk'])}
-      <freejoint name="root"/>
-      <geom name="trunk" class="collision" type="box" size="0.1881 0.04675 0.057"/>
-      <site name="imu" pos="-0.01592 0 -0.00617" size="0.01"/>{legs}
-    </body>
-  </worldbody>
-
-  <actuator>
-{motors}
-  </actuator>
-</mujoco>
-"""
+    return _Q.robot_xml(
+        model="go1", title="Unitree Go1", bodies=b,
+        legs="".join(leg_xml(leg, b) for leg in _Q.LEGS), friction="1 0.005 0.0001",
+        servo_note="actuator_force = clip(kp (ctrl - q) - kv qdot, +-33.5): the PD law that "
+                   "stands in\n     for the reference's actuator net; implicitfast integrates "
+                   "the kv term implicitly",
+        kp=20, kv=0.5, torque_limit=33.5,
+        joint_ranges={"hip": "-0.802851455917 0.802851455917",
+                      "thigh": "-1.0471975512 4.18879020479",
+                      "calf": "-2.69653369433 -0.916297857297"},
+        classes=[("touch the floor (contype 1) and the ball (contype 3); nothing else",
+                  "collision", 'contype="0" conaffinity="1" group="3" rgba="0.9 0.5 0.1 0.5"'),
+                 ("touch the ball only (its contype has bit 2): hips, which meet the floor "
+                  "only\n     after a fall that ends the episode",
+                  "ball_only", 'contype="0" conaffinity="2" group="3" rgba="0.5 0.5 0.9 0.5"')],
+        trunk_z=0.34,
+        trunk_geoms=['<geom name="trunk" class="collision" type="box" size="0.1881 0.04675 0.057"/>'],
+        imu_pos=[-0.01592, 0, -0.00617])
 
 
 def main() -> None:

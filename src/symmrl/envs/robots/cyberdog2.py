@@ -1,9 +1,10 @@
 """Xiaomi CyberDog2: named constants and the robot value `CYBERDOG2`.
 
 Numbers follow the SymmLoco reference (HybridRobotics/SymmLoco, ``legged_gym/envs/
-cyberdog2/``): joint and foot names in qpos order (FL, FR, RL, RR × hip, thigh,
-calf), default and "sit" poses, PD gains, torque limit, timing, the action delay, DR
-ranges; the model is ``assets/mjcf/cyberdog2/cyberdog2.xml`` (see its README.md).
+cyberdog2/``): default and "sit" poses, PD gains, torque limit, timing, the action delay, DR
+ranges; the model is ``assets/mjcf/cyberdog2/cyberdog2.xml`` (see its README.md). Its
+names (joints, feet and links in qpos order FL, FR, RL, RR × hip, thigh, calf) and
+mirror representations are the quadruped convention's (`symmrl.envs.robots.quadruped`).
 
 Actuation: the 12 actuators are MuJoCo ``<position>`` servos with kp = 30, kv = 3 and
 forcerange ±12, so MuJoCo evaluates the reference law (`Robot.pd_torque`) itself at
@@ -17,27 +18,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmrl.envs.robots.base import ActionDelay, DRConfig, Robot
-from symmrl.symmetry import SignedPerm, quadruped_joints, quadruped_legs
+from symmrl.envs.robots.base import ActionDelay, DRConfig
 
-LEGS = ("FL", "FR", "RL", "RR")
-"""Leg order used for every per-leg and per-joint array (qpos[7:19], qvel[6:18])."""
-JOINT_KINDS = ("hip", "thigh", "calf")
-JOINT_NAMES = tuple(f"{leg}_{kind}_joint" for leg in LEGS for kind in JOINT_KINDS)
-ACTUATOR_NAMES = tuple(f"{leg}_{kind}" for leg in LEGS for kind in JOINT_KINDS)
-FOOT_NAMES = tuple(f"{leg}_foot" for leg in LEGS)
-"""Foot body, foot sphere geom and foot-centre site all carry these names."""
-CALF_NAMES = tuple(f"{leg}_calf" for leg in LEGS)
-THIGH_NAMES = tuple(f"{leg}_thigh" for leg in LEGS)
-HIP_NAMES = tuple(f"{leg}_hip" for leg in LEGS)
-TRUNK_BODY = "trunk"
+# the quadruped convention's names (joints, feet, links, mirror reps) are this robot's
+from symmrl.envs.robots.quadruped import *  # noqa: F403
+from symmrl.envs.robots.quadruped import FOOT_NAMES, quadruped_robot
+
 BASE_GEOMS = ("trunk", "head", "head_top")
 """Collision geoms on the trunk body (the reference's base incl. the collapsed head)."""
-IMU_SITE = "imu"
-NUM_JOINTS = 12
-
-JOINT_REP = quadruped_joints()
-"""Mirror action on every 12-vector of joint quantities (q, qdot, actions, targets)."""
 
 DEFAULT_ANGLES = np.tile(np.array([0.0, -45.0 / 57.3, 70.0 / 57.3]), 4)
 """q0: joint angles for action = 0 (hip 0, thigh -0.7853, calf 1.2216 rad)."""
@@ -77,9 +65,6 @@ DR = DRConfig(
 )
 """The reference's domain randomization, shared by the stand_turn, slope and door tasks."""
 
-CONTACT_BODIES = (TRUNK_BODY,) + tuple(
-    f"{leg}_{k}" for leg in LEGS for k in ("thigh", "calf", "foot"))
-"""Bodies with contact forces: trunk, FL_thigh, FL_calf, FL_foot, FR_thigh, ... RR_foot."""
 SUPPORT_BODIES = FOOT_NAMES + ("RL_calf", "RR_calf")
 """Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``:
 the feet and the rear knees, what a standing or turning robot rests on."""
@@ -98,20 +83,13 @@ PHYSICS = {
 SCENES = ("flat", "door", "slope")
 """Scene files ``assets/mjcf/cyberdog2/scene_<name>.xml``."""
 
-CYBERDOG2 = Robot(
-    name="cyberdog2", scenes=SCENES, legs=LEGS, joint_names=JOINT_NAMES,
-    actuator_names=ACTUATOR_NAMES, trunk_body=TRUNK_BODY, foot_bodies=FOOT_NAMES,
-    link_bodies=(HIP_NAMES, THIGH_NAMES, CALF_NAMES, FOOT_NAMES),
-    contact_bodies=CONTACT_BODIES, support_bodies=SUPPORT_BODIES,
-    body_aliases={"base": TRUNK_BODY},
+CYBERDOG2 = quadruped_robot(
+    name="cyberdog2", scenes=SCENES, support_bodies=SUPPORT_BODIES,
     default_pose=tuple(DEFAULT_ANGLES.tolist()), poses={"sit": tuple(SIT_ANGLES.tolist())},
     action_scale=ACTION_SCALE, kp=KP, kd=KD, torque_limit=TORQUE_LIMIT,
     joint_lower=tuple(JOINT_LOWER.tolist()), joint_upper=tuple(JOINT_UPPER.tolist()),
     foot_radius=FOOT_RADIUS,
     sim_dt=SIM_DT, n_substeps=N_SUBSTEPS, delay=ActionDelay(depth=7, lag_swing=6, lag_stance=1),
-    joint_rep=JOINT_REP, leg_rep=quadruped_legs(1),
-    root_qpos_rep=SignedPerm(range(7), [1, -1, 1, 1, -1, 1, -1]),
-    root_qvel_rep=SignedPerm(range(6), [1, -1, 1, -1, 1, -1]),
     dr=DR, physics=PHYSICS,
 )
 """CyberDog2 as a value: what `symmrl.envs.legged.LeggedEnv` builds an env from."""

@@ -2,10 +2,12 @@
 
 Numbers follow the SymmLoco reference's ``dribbling`` branch (a DribbleBot fork:
 ``dribblebot/envs/go1/go1_config.py``, ``scripts/train_dribbling.py``, the Go1 URDF):
-joint and foot names in qpos order (FL, FR, RL, RR × hip, thigh, calf), the default
-pose, action scale 0.25 with the hip actions ×0.5, decimation 4 at dt 0.005, a fixed
+the default pose, action scale 0.25 with the hip actions ×0.5, decimation 4 at dt 0.005, a fixed
 30 ms (6-substep) action delay, the torque limit 33.5 N m, the DR ranges of the
-dribbling task; the model is ``assets/mjcf/go1/go1.xml`` (see its README.md).
+dribbling task; the model is ``assets/mjcf/go1/go1.xml`` (see its README.md). Its
+names (joints, feet and links in qpos order FL, FR, RL, RR × hip, thigh, calf) and
+mirror representations are the quadruped convention's (`symmrl.envs.robots.quadruped`;
+the origins of the thigh bodies, `THIGH_NAMES`, are the reference's ``*_thigh_shoulder``).
 
 Actuation: the reference drives Go1 with a learned actuator net (``unitree_go1.pt``);
 `GO1` uses a PD law with the reference's (unused) gains Kp 20, Kd 0.5 instead, as
@@ -18,26 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmrl.envs.robots.base import ActionDelay, DRConfig, Robot
-from symmrl.symmetry import SignedPerm, quadruped_joints, quadruped_legs
+from symmrl.envs.robots.base import ActionDelay, DRConfig
 
-LEGS = ("FL", "FR", "RL", "RR")
-"""Leg order used for every per-leg and per-joint array (qpos[7:19], qvel[6:18])."""
-JOINT_KINDS = ("hip", "thigh", "calf")
-JOINT_NAMES = tuple(f"{leg}_{kind}_joint" for leg in LEGS for kind in JOINT_KINDS)
-ACTUATOR_NAMES = tuple(f"{leg}_{kind}" for leg in LEGS for kind in JOINT_KINDS)
-FOOT_NAMES = tuple(f"{leg}_foot" for leg in LEGS)
-"""Foot body, foot sphere geom and foot-centre site all carry these names."""
-CALF_NAMES = tuple(f"{leg}_calf" for leg in LEGS)
-THIGH_NAMES = tuple(f"{leg}_thigh" for leg in LEGS)
-"""Thigh bodies; their origins are the thigh joints (the reference's ``*_thigh_shoulder``)."""
-HIP_NAMES = tuple(f"{leg}_hip" for leg in LEGS)
-TRUNK_BODY = "trunk"
-IMU_SITE = "imu"
-NUM_JOINTS = 12
-
-JOINT_REP = quadruped_joints()
-"""Mirror action on every 12-vector of joint quantities (q, qdot, actions, targets)."""
+# the quadruped convention's names (joints, feet, links, mirror reps) are this robot's
+from symmrl.envs.robots.quadruped import *  # noqa: F403
+from symmrl.envs.robots.quadruped import FOOT_NAMES, quadruped_robot
 
 DEFAULT_ANGLES = np.array([0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5])
 """q0: joint angles for action = 0 (hips ±0.1 outward, thighs 0.8 front / 1.0 rear,
@@ -83,9 +70,6 @@ DR = DRConfig(
 U(0.99, 1.01) and offsets U(±0.002) rad (the reference also draws Kp/Kd factors, which
 its actuator net ignores: 1 here). The task draws the ground friction per env."""
 
-CONTACT_BODIES = (TRUNK_BODY,) + tuple(
-    f"{leg}_{k}" for leg in LEGS for k in ("thigh", "calf", "foot"))
-"""Bodies with contact forces: trunk, FL_thigh, FL_calf, FL_foot, FR_thigh, ... RR_foot."""
 SUPPORT_BODIES = FOOT_NAMES
 """Bodies whose floor contacts stay in the solver with ``solver_contacts="support"``."""
 
@@ -98,12 +82,8 @@ PHYSICS = {
 SCENES = ("flat", "ball")
 """Scene files ``assets/mjcf/go1/scene_<name>.xml`` (``ball``: with the dribbling ball)."""
 
-GO1 = Robot(
-    name="go1", scenes=SCENES, legs=LEGS, joint_names=JOINT_NAMES,
-    actuator_names=ACTUATOR_NAMES, trunk_body=TRUNK_BODY, foot_bodies=FOOT_NAMES,
-    link_bodies=(HIP_NAMES, THIGH_NAMES, CALF_NAMES, FOOT_NAMES),
-    contact_bodies=CONTACT_BODIES, support_bodies=SUPPORT_BODIES,
-    body_aliases={"base": TRUNK_BODY},
+GO1 = quadruped_robot(
+    name="go1", scenes=SCENES, support_bodies=SUPPORT_BODIES,
     default_pose=tuple(DEFAULT_ANGLES.tolist()), poses={},
     action_scale=ACTION_SCALE, action_scale_factors=ACTION_SCALE_FACTORS,
     kp=KP, kd=KD, torque_limit=TORQUE_LIMIT,
@@ -111,9 +91,6 @@ GO1 = Robot(
     foot_radius=FOOT_RADIUS, sim_dt=SIM_DT, n_substeps=N_SUBSTEPS,
     delay=ActionDelay(depth=DELAY_SUBSTEPS + 1, lag_swing=DELAY_SUBSTEPS,
                       lag_stance=DELAY_SUBSTEPS, fill="zero"),
-    joint_rep=JOINT_REP, leg_rep=quadruped_legs(1),
-    root_qpos_rep=SignedPerm(range(7), [1, -1, 1, 1, -1, 1, -1]),
-    root_qvel_rep=SignedPerm(range(6), [1, -1, 1, -1, 1, -1]),
     dr=DR, physics=PHYSICS,
 )
 """Go1 as a value: what `symmrl.envs.legged.LeggedEnv` builds an env from."""
