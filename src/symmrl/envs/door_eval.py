@@ -30,7 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes, rsi
+from symmrl.envs.protocol import (
+    EpisodeRecords,
+    EvalProtocol,
+    episode_summary,
+    mean_over_episodes,
+    rsi,
+)
 
 __all__ = ["METRICS", "PROTOCOL", "DoorEval", "combine", "conditions", "reduce"]
 
@@ -70,16 +76,11 @@ def reduce(s: DoorEval, rec: EpisodeRecords, idx: Mapping[str, int],
            dt: float) -> dict[str, float]:
     """Per-episode end values averaged over the valid episodes of one side."""
     sums = np.asarray(rec.sums, np.float64)
-    steps, valid = np.asarray(rec.steps, np.float64), np.asarray(rec.valid) > 0
     # the success increments sum to 0 or 1 exactly; round away float32 noise
     succ = np.rint(sums[..., idx["eval/success"]])
-    out = {"sr": 100.0 * mean_over_episodes(rec, succ),
-           "door_angle": mean_over_episodes(rec, sums[..., idx["eval/door_angle"]]),
-           "base_x": mean_over_episodes(rec, sums[..., idx["eval/base_x"]]),
-           "terminated_frac": mean_over_episodes(rec, np.asarray(rec.terminated, np.float64))}
-    out["episodes"] = float(valid.sum())
-    out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
-    return out
+    return {"sr": 100.0 * mean_over_episodes(rec, succ), **episode_summary(rec, {
+        "door_angle": sums[..., idx["eval/door_angle"]],
+        "base_x": sums[..., idx["eval/base_x"]]})}
 
 
 def combine(s: DoorEval, per: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:

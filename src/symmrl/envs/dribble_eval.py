@@ -27,13 +27,12 @@ Metrics are averaged over episodes; RSI = 2|X_R − X_L|/(X_R + X_L) compares th
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, episode_summary, mirrored_clock
 
 __all__ = ["METRICS", "PROTOCOL", "DribbleEval", "combine", "conditions", "reduce"]
 
@@ -70,7 +69,7 @@ def conditions(s: DribbleEval, run: Mapping[str, Any]) -> dict[str, dict[str, An
     else:
         left, right = {"eval_cmd": (s.vx, s.vy)}, {"eval_cmd": (s.vx, -s.vy)}
     if s.mirrored_start:  # the mirror of the left side's phase
-        right["init_clock"] = (float(run.get("init_clock", 0.0)) + 0.5) % 1.0
+        right["init_clock"] = mirrored_clock(run)
     return {"left": left, "right": right}
 
 
@@ -84,18 +83,12 @@ def reduce(s: DribbleEval, rec: EpisodeRecords, idx: Mapping[str, int],
     """Per-episode metrics averaged over the valid episodes of one side."""
     sums = np.asarray(rec.sums, np.float64)
     steps = np.asarray(rec.steps, np.float64)
-    valid = np.asarray(rec.valid) > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        per = {
+        return episode_summary(rec, {
             "return": np.asarray(rec.returns, np.float64),
             "ball_vel_error": sums[..., idx["eval/ball_vel_error"]] / steps,
             "ball_distance": sums[..., idx["eval/ball_distance"]] / steps,
-            "terminated_frac": np.asarray(rec.terminated, np.float64),
-        }
-    out = {k: mean_over_episodes(rec, v) for k, v in per.items()}
-    out["episodes"] = float(valid.sum())
-    out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
-    return out
+        })
 
 
 def combine(s: DribbleEval, res: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:

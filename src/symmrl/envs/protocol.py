@@ -22,8 +22,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["RETURNS", "EpisodeRecords", "EvalProtocol", "NoSettings", "mean_over_episodes",
-           "rsi"]
+__all__ = ["RETURNS", "EpisodeRecords", "EvalProtocol", "NoSettings", "episode_summary",
+           "mean_over_episodes", "mirrored_clock", "rsi"]
 
 
 class EpisodeRecords(NamedTuple):
@@ -56,6 +56,27 @@ def mean_over_episodes(rec: EpisodeRecords, values: np.ndarray) -> float:
     """The mean over valid episodes of per-episode ``values [B, E]`` (NaN where none)."""
     ok = (np.asarray(rec.valid) > 0) & np.isfinite(values)
     return float(np.mean(values[ok])) if ok.any() else math.nan
+
+
+def episode_summary(rec: EpisodeRecords, per: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """What a task's ``reduce`` returns: each per-episode ``[B, E]`` array of ``per``
+    averaged over the valid episodes (`mean_over_episodes`), then ``terminated_frac``
+    (the fraction that ended by termination), ``episodes`` (how many are valid) and
+    ``mean_length`` (their mean number of steps; NaN without one)."""
+    steps = np.asarray(rec.steps, np.float64)
+    valid = np.asarray(rec.valid) > 0
+    out = {k: mean_over_episodes(rec, v) for k, v in per.items()}
+    out["terminated_frac"] = mean_over_episodes(rec, np.asarray(rec.terminated, np.float64))
+    out["episodes"] = float(valid.sum())
+    out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
+    return out
+
+
+def mirrored_clock(run: Mapping[str, Any]) -> float:
+    """The mirror image of the run's initial gait phase g (its ``init_clock``, default
+    0): g + 0.5 mod 1. A condition that mirrors another starts there, so that the policy,
+    not the start, is what the symmetry index measures."""
+    return (float(run.get("init_clock", 0.0)) + 0.5) % 1.0
 
 
 Conditions = Callable[[Any, Mapping[str, Any]], dict[str, dict[str, Any]]]

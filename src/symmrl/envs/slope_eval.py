@@ -28,13 +28,12 @@ as the reference); RSI = 2|X_b − X_a|/(X_b + X_a) compares the two starts.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, episode_summary, mirrored_clock
 
 __all__ = ["METRICS", "PROTOCOL", "SlopeEval", "conditions", "reduce"]
 
@@ -65,7 +64,7 @@ def conditions(s: SlopeEval, run: Mapping[str, Any]) -> dict[str, dict[str, Any]
     base: dict[str, Any] = {"eval_level": s.level, "eval_vx": s.vx}
     mirrored = dict(base)
     if s.mirrored_start:
-        mirrored["init_clock"] = (float(run.get("init_clock", 0.0)) + 0.5) % 1.0
+        mirrored["init_clock"] = mirrored_clock(run)
     return {"original": base, "mirrored": mirrored}
 
 
@@ -80,10 +79,9 @@ def reduce(s: SlopeEval, rec: EpisodeRecords, idx: Mapping[str, int],
     """Per-episode metrics averaged over the valid episodes of one condition."""
     sums = np.asarray(rec.sums, np.float64)
     steps = np.asarray(rec.steps, np.float64)
-    valid = np.asarray(rec.valid) > 0
     dist = sums[..., idx["eval/dx"]]
     with np.errstate(divide="ignore", invalid="ignore"):
-        per = {
+        return episode_summary(rec, {
             "success": (dist > 1.0).astype(np.float64),
             "distance": dist,
             "vel_error": sums[..., idx["eval/vel_error"]] / steps,
@@ -91,12 +89,7 @@ def reduce(s: SlopeEval, rec: EpisodeRecords, idx: Mapping[str, int],
             "energy_per_m": sums[..., idx["eval/power"]] * dt / dist,
             "pos_energy_per_m": sums[..., idx["eval/power_pos"]] * dt / dist,
             "survival_s": steps * dt,
-            "terminated_frac": np.asarray(rec.terminated, np.float64),
-        }
-    out = {k: mean_over_episodes(rec, v) for k, v in per.items()}
-    out["episodes"] = float(valid.sum())
-    out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
-    return out
+        })
 
 
 PROTOCOL = EvalProtocol(

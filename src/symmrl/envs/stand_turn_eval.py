@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, episode_summary, mirrored_clock
 
 __all__ = ["METRICS", "PROTOCOL", "StandTurnEval", "conditions", "reduce"]
 
@@ -63,7 +63,7 @@ def conditions(s: StandTurnEval, run: Mapping[str, Any]) -> dict[str, dict[str, 
     """Left (+turn) and right (−turn) turns; the right ones at the mirrored phase."""
     right: dict[str, Any] = {"eval_turn": -s.turn}
     if s.mirrored_start:  # the mirror of the left side's phase
-        right["init_clock"] = (float(run.get("init_clock", 0.0)) + 0.5) % 1.0
+        right["init_clock"] = mirrored_clock(run)
     return {"left": {"eval_turn": s.turn}, "right": right}
 
 
@@ -80,21 +80,15 @@ def reduce(s: StandTurnEval, rec: EpisodeRecords, idx: Mapping[str, int],
     sums, settled = np.asarray(rec.sums, np.float64), np.asarray(rec.settled, np.float64)
     steps = np.asarray(rec.steps, np.float64)
     n_set = np.asarray(rec.settled_steps, np.float64)
-    valid = np.asarray(rec.valid) > 0
     he = idx["eval/heading_error"]
     with np.errstate(divide="ignore", invalid="ignore"):
-        per = {
+        return episode_summary(rec, {
             "heading_error": np.where(n_set > 0, settled[..., he] / n_set, np.nan),
             "heading_error_all": sums[..., he] / steps,
             "cot": sums[..., idx["eval/pos_power"]]
             / np.maximum(sums[..., idx["eval/speed_xy"]], 1e-9),
             "upright_frac": sums[..., idx["eval/upright"]] / steps,
-            "terminated_frac": np.asarray(rec.terminated, np.float64),
-        }
-    out = {k: mean_over_episodes(rec, v) for k, v in per.items()}
-    out["episodes"] = float(valid.sum())
-    out["mean_length"] = float(steps[valid].mean()) if valid.any() else math.nan
-    return out
+        })
 
 
 PROTOCOL = EvalProtocol(
