@@ -1,10 +1,14 @@
 """The legged-robot layer between a robot value and a task: `LeggedEnv`.
 
 * `env`: `LeggedEnv` (model build, reset of the physics state, DR, the delayed PD loop,
-  contacts, feet, pushes, `carry_over`, the generic `mirror_state`);
+  contacts, feet, pushes, the obs noise, the `State` of a reset and of a step,
+  `carry_over`, the generic `mirror_state`);
 * `config`: `LeggedConfig`, the physics, DR and push settings a task config inherits;
 * `geometry`: quaternions (wxyz), heading, the upright cosine;
-* `dr`, `control`, `contacts`, `ids`: the machinery's pure functions.
+* `dr`, `control`, `contacts`, `ids`: the machinery's pure functions;
+* `obs`: the observation terms every task's actor frame has (gravity, forward, q − q0);
+* `rear_stand`: what the three CyberDog2 tasks share (privileged critic terms, info
+  entries, terminations, reward terms, the reward curriculum's update).
 
 Everything acts on one unbatched env; `VecEnv` vmaps it. The reward terms and the
 reward curriculum tasks share are in `symmrl.envs.rewards`.
