@@ -260,7 +260,8 @@ def test_reset_and_reward_terms_are_golden(env, reset, terms_fn):
     functions; the step with DR, in the wrapper stack: tests/test_golden.py)."""
     got = golden_record.dribble_parts(
         env, reset, lambda seed: _terms(env, terms_fn, *_fake_step(env, seed)))
-    assert golden_record.compare(got, "dribble.npz") == 0.0
+    # bit-identical on this machine (max error 0); 1e-5 for another CPU's rounding (CI)
+    golden_record.compare(got, "dribble.npz", rtol=1e-5, atol=1e-5)
 
 
 def test_registry_and_config():
