@@ -325,3 +325,18 @@ def test_vector_env_with_history_runs_finite():
     assert np.isfinite(np.asarray(s.obs)).all() and np.isfinite(np.asarray(s.reward)).all()
     assert np.all(np.asarray(s.reward) >= 0)
     assert float(jnp.abs(s.data.xfrc_applied[:, -1, :2]).max()) > 0  # the drag acts
+
+
+@pytest.mark.slow
+def test_pushes_kick_the_robot_not_the_ball():
+    """push=True (off in the reference) kicks the root's v_xy by U(±push_vel) after the
+    physics of a step; nothing else of the physics changes (~40 s: two step compiles)."""
+    on = E.make("dribble", randomize=True, push=True, push_interval=1, push_vel=0.5)
+    off = E.make("dribble", randomize=True, push=False)
+    s = jax.jit(on.reset)(jax.random.PRNGKey(0))
+    a = jnp.zeros(on.action_size)
+    pushed, plain = jax.jit(on.step)(s, a), jax.jit(off.step)(s, a)
+    dv = np.asarray(pushed.data.qvel[:2] - plain.data.qvel[:2])
+    assert np.all(np.abs(dv) <= 0.5 + 1e-6) and np.abs(dv).max() > 1e-3, dv
+    np.testing.assert_array_equal(pushed.data.qvel[2:], plain.data.qvel[2:])  # the ball too
+    np.testing.assert_array_equal(pushed.data.qpos, plain.data.qpos)

@@ -280,6 +280,9 @@ class Dribble(lg.LeggedEnv):
         data = self._ball_dr(sim.data, u_ball)
         t = info["t"] + 1
         shared = {"step": info["shared"]["step"] + 1}
+        if self._push:  # off in the reference (and by default): no extra draw then
+            key, k_push = jax.random.split(key)
+            data = self.push(data, jax.random.uniform(k_push, (2,)), shared["step"])
         quat, base = data.qpos[3:7], data.qpos[0:3]
         ball = data.qpos[self.ball_qpos:self.ball_qpos + 3]
         seen = dro.ball_local(quat, base, ball)

@@ -69,7 +69,8 @@ class DribbleConfig(LeggedConfig):
     dr: DRConfig = GO1.dr
     """domain-randomization ranges of the robot (Go1's: payload, motor strength, offsets)"""
     push: bool = False
-    """pushes (off in the reference's dribbling)"""
+    """push the robot every push_interval steps, v_xy += U(±push_vel) (off in the
+    reference's dribbling; the ball is not pushed)"""
     episode_length: int = 2000
     """policy steps per episode (40 s); timeout = truncation"""
     history_length: int = 15

@@ -109,7 +109,7 @@ def physics_step(robot: Robot, model: mjx.Model, data: mjx.Data, action: jax.Arr
 
 
 def push(u: jax.Array, qvel: jax.Array, max_v: float) -> jax.Array:
-    """Root-velocity kick: v_xy += U(±max_v) from ``u[2]`` ~ U(0, 1) (PhysX pushes set
+    """Root-velocity kick: v_xy += U(±max_v) from ``u[:2]`` ~ U(0, 1) (PhysX pushes set
     the root velocity)."""
     kick = max_v * (2.0 * u[:2] - 1.0)
     return qvel + jnp.concatenate([kick, jnp.zeros(qvel.shape[0] - 2, qvel.dtype)])

@@ -361,7 +361,7 @@ class LeggedEnv(Env):
 
     def push(self, data: mjx.Data, u: jax.Array, step: jax.Array) -> mjx.Data:
         """Every env is pushed when ``step % push_interval == 0`` (pushes on): root
-        v_xy += U(±push_vel) from ``u[2]`` ~ U(0, 1)."""
+        v_xy += U(±push_vel) from ``u[:2]`` ~ U(0, 1)."""
         if not self._push:
             return data
         kick = step % self.config.push_interval == 0
