@@ -25,8 +25,9 @@ mkdir -p "$runs"
 pack() {
   tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
   [ "${PACK_CHECKPOINTS:-0}" = 1 ] || return 0
-  for d in "${dirs[@]}"; do
-    [ -d "$d/checkpoints" ] && tar czf "$out/ckpt_$(basename "$d").tgz" -C "$d" checkpoints
+  for d in "${dirs[@]}"; do  # again only after a new checkpoint (it renames into the dir)
+    f="$out/ckpt_$(basename "$d").tgz"
+    [ -d "$d/checkpoints" ] && [ ! "$f" -nt "$d/checkpoints" ] && tar czf "$f" -C "$d" checkpoints
   done
   return 0
 }

@@ -203,9 +203,10 @@ class TrainEvaluator:
         self.settings, self.run = protocol.settings(), dict(run or {})
         self.policy = lambda p, obs: policy_fn(p[1])(p[0], obs)
         self._compiled: dict = {}
-        self.names = tuple(f"eval/{k}" for k in protocol.metric_names(self.settings, self.run))
+        names = protocol.metric_names(self.settings, self.run)
+        self.names = tuple(f"eval/{k}" for k in names)
         # the names printed at each evaluation (`EvalProtocol.headline`)
-        self.shown = tuple(f"eval/{k}" for k in protocol.shown([n[5:] for n in self.names]))
+        self.shown = tuple(f"eval/{k}" for k in protocol.shown(names))
 
     def due(self, before: int, after: int) -> bool:
         """Whether an evaluation falls in updates ``before + 1 .. after``."""

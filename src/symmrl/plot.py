@@ -138,12 +138,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
                              squeeze=False)
-    groups: dict[str, list[str]] = defaultdict(list)  # label -> runs, in first-seen order
+    groups: list[tuple[str, list[str]]] = []  # (label, its runs), in first-seen order
     for run, name in zip(args.runs, names, strict=True):
-        groups[name if args.pool else f"{len(groups)}\0{name}"].append(run)
+        same = [g for g in groups if g[0] == name] if args.pool else []
+        if same:
+            same[0][1].append(run)
+        else:
+            groups.append((name, [run]))
     for ax, metric in zip(axes.flat, args.metric, strict=False):
-        for key, runs in groups.items():
-            name = key.split("\0")[-1]
+        for name, runs in groups:
             try:
                 curves = [read_curve(run, metric) for run in runs]
             except (OSError, KeyError) as e:
