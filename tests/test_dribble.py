@@ -229,6 +229,9 @@ def test_reset_mirror_and_history_quirk(env, reset):
     assert s.obs.shape == (78,) and s.critic_obs.shape == (84,)
     z = s.data.qpos[2]
     assert z == pytest.approx(0.34) and 0.29 <= float(s.data.qpos[env.ball_qpos + 2]) <= 0.71
+    # without DR every tile has the midpoints: friction 2.35, restitution 0.5 (e 0.25)
+    np.testing.assert_array_equal(s.info["tile_restitution"], 0.5)
+    assert float(env.ball_restitution(s.info)) == 0.25
 
     @jax.jit
     def mirror_and_observe(state):

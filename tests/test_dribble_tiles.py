@@ -1,5 +1,8 @@
-"""dribble's ground tiles: the tile lookup, the grid's mirror, the tiles in reset and
-step (slow: the step's friction is the tile's under the trunk)."""
+"""dribble's ground tiles: the tile lookup, the grid's mirror, the tiles (friction and
+restitution) in reset and in the model of the ball's contact (slow: the step's friction
+is the tile's under the trunk). The ball's bounce itself: test_dribble_bounce.py."""
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -28,14 +31,43 @@ def test_tile_lookup_and_its_mirror():
 
 
 def test_reset_draws_tiles_and_mirrors_them():
-    env = E.make("dribble")  # DR on: per-tile frictions
-    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    tiles = np.asarray(s.info["tiles"])
-    assert tiles.shape == (441,) and 0.7 <= tiles.min() < tiles.max() <= 4.0
+    """Per tile a friction and a restitution; the ball's contact takes the tile's under the
+    ball (its friction, and the solref of PhysX's average of its 0 and the tile's
+    restitution), restitution=False leaves MuJoCo's default (0.02, 1); the mirror flips
+    both grids and keeps the ball's tile, which is the tile under the mirrored ball."""
+    env = E.make("dribble")  # DR on: per-tile frictions and restitutions
+    reset = jax.jit(env.reset)
+    s = reset(jax.random.PRNGKey(0))
+    tiles, rest = np.asarray(s.info["tiles"]), np.asarray(s.info["tile_restitution"])
+    assert tiles.shape == rest.shape == (441,)
+    assert 0.7 <= tiles.min() < tiles.max() <= 4.0 and 0.0 <= rest.min() < rest.max() <= 1.0
+    assert abs(np.corrcoef(tiles, rest)[0, 1]) < 0.2  # independent draws
     assert float(s.info["ground_friction"]) == tiles[220]
-    m = jax.jit(env.mirror_state)(s)
-    np.testing.assert_array_equal(np.asarray(m.info["tiles"]).reshape(21, 21),
+    ball = s.data.qpos[env.ball_qpos:env.ball_qpos + 2]
+    i = int(dr.tile_index(ball, 21, 5.0))
+    assert float(s.info["ball_tile"]["friction"]) == tiles[i]
+    assert float(s.info["ball_tile"]["restitution"]) == rest[i]
+    m = env.model(s.info)
+    mu = dr.lg.physx_friction(1.0, tiles[i])
+    np.testing.assert_allclose(m.pair_friction[env.ball_pair, :2], [mu, mu], rtol=1e-6)
+    np.testing.assert_allclose(m.pair_solref[env.ball_pair], dr.bounce.bounce_solref(
+        jnp.float32(rest[i] / 2), dr.BALL_MASS * s.info["ball"]["mass"], mu, env.bounce),
+        rtol=1e-6)
+    assert float(m.pair_solref[env.ball_pair, 0]) < 0  # direct (−stiffness, −damping)
+    off = dr.Dribble(dataclasses.replace(env.config, restitution=False)).model(s.info)
+    np.testing.assert_allclose(off.pair_solref[env.ball_pair], [0.02, 1.0])
+    np.testing.assert_array_equal(off.pair_solref[env.ball_pair], off.geom_solref[env.ids.floor])
+    mir = jax.jit(env.mirror_state)(s)
+    np.testing.assert_array_equal(np.asarray(mir.info["tiles"]).reshape(21, 21),
                                   tiles.reshape(21, 21)[:, ::-1])
+    np.testing.assert_array_equal(np.asarray(mir.info["tile_restitution"]).reshape(21, 21),
+                                  rest.reshape(21, 21)[:, ::-1])
+    mball = mir.data.qpos[env.ball_qpos:env.ball_qpos + 2]
+    np.testing.assert_allclose(mball, ball * jnp.array([1.0, -1.0]), atol=1e-7)
+    j = int(dr.tile_index(mball, 21, 5.0))
+    assert float(mir.info["tile_restitution"][j]) == float(mir.info["ball_tile"]["restitution"])
+    assert mir.info["ball_tile"] == s.info["ball_tile"]
+    np.testing.assert_array_equal(env.model(mir.info).pair_solref, m.pair_solref)
 
 
 @pytest.mark.slow  # ~1 min on 2 cores: compiles the dribble step

@@ -31,6 +31,15 @@
     </body>
   </worldbody>
 
+  <!-- the ball-floor contact is an explicit pair, so that it has its own friction and
+       solref (the restitution of the tile under the ball; the dribble task writes both
+       per env); the exclude keeps C MuJoCo from adding the dynamic contact too -->
+  <contact>
+    <pair name="ball_floor" geom1="floor" geom2="ball" condim="3"
+          friction="1.675 1.675 0.005 0.0001 0.0001"/>
+    <exclude body1="world" body2="ball"/>
+  </contact>
+
   <keyframe>
     <key name="home" qpos="0 0 0.34 1 0 0 0  0.1 0.8 -1.5  -0.1 0.8 -1.5  0.1 1 -1.5  -0.1 1 -1.5  0.5 0 0.0889 1 0 0 0"/>
   </keyframe>

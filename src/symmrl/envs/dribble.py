@@ -2,9 +2,10 @@
 (SymmLoco branch ``dribbling``, a DribbleBot fork). Registered as ``"dribble"``.
 
 This module holds the task only: the ball (drag, per-step jumps and velocity resets, the
-stale observed position), the ground tiles' friction, commands, the gait clock, rewards (combined
-"ji22 style", `ji22`), terminations and its info entries. Its config is
-`symmrl.envs.dribble_config`, its observation terms `symmrl.envs.dribble_obs`; the robot
+stale observed position), the ground tiles' friction and restitution, commands, the gait
+clock, rewards (combined "ji22 style", `ji22`), terminations and its info entries. Its
+config is `symmrl.envs.dribble_config`, its observation terms `symmrl.envs.dribble_obs`,
+the ball's bounce (restitution → contact solref) `symmrl.envs.dribble_bounce`; the robot
 is the value `GO1`; physics, DR (payload, motor strength and offsets), the delayed PD,
 contacts, `carry_over` of the physics and the mirror (the ball's free joint included)
 are `symmrl.envs.legged.LeggedEnv`'s.
@@ -18,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from symmrl.envs import dribble_bounce as bounce
 from symmrl.envs import dribble_obs as dro
 from symmrl.envs import legged as lg
 from symmrl.envs import rewards as rw
@@ -35,6 +37,11 @@ __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "NONPOSITIVE_TERMS", "TASK", "Dribble",
            "tile_mirror"]
 
 BALL_BODY = "ball"
+BALL_PAIR = "ball_floor"
+"""The scene's ball-floor contact pair: its friction and solref are the tile's under the
+ball (the floor geom's, the tile's under the trunk, make every other floor contact)."""
+BALL_FRICTION = ROBOT_FRICTION
+"""The ball's own friction: the reference gives it the robot asset's default material."""
 BALL_MASS = 0.318
 """The reference's nominal ball mass, kg (scaled per env by ``ball_mass_factor``)."""
 PENALIZED = THIGH_NAMES + tuple(n.replace("thigh", "calf") for n in THIGH_NAMES)
@@ -66,6 +73,10 @@ TASK_INFO = InfoSpec((
         InfoTerm("drag", None, "ball drag coefficient d (redrawn every drag_resample_steps)"),
     )), "the ball's parameters (kept across resets)"),
     InfoTerm("ground_friction", None, "the friction of the tile under the trunk"),
+    InfoTerm("ball_tile", InfoSpec((
+        InfoTerm("friction", None, "friction of the tile under the ball"),
+        InfoTerm("restitution", None, "restitution of the tile under the ball"),
+    )), "the tile under the ball (its contact's friction and bounce)"),
     InfoTerm("action", GO1.joint_rep, "[12] a_t"),
     InfoTerm("prev_action", GO1.joint_rep, "[12] a_t−1"),
     InfoTerm("target", GO1.joint_rep, "[12] the applied joint targets (last substep)"),
@@ -132,10 +143,14 @@ class Dribble(lg.LeggedEnv):
     def __init__(self, config: DribbleConfig = DribbleConfig(), *, randomize: bool = True):
         super().__init__(GO1, "ball", config, randomize=randomize)
         n = config.ground_tiles
-        self.info_spec = self.legged_info + TASK_INFO + InfoSpec((InfoTerm(
-            "tiles", tile_mirror(n), f"[{n * n}] the tile frictions, [ix * {n} + iy]"),))
+        self.info_spec = self.legged_info + TASK_INFO + InfoSpec((
+            InfoTerm("tiles", tile_mirror(n), f"[{n * n}] the tile frictions, [ix * {n} + iy]"),
+            InfoTerm("tile_restitution", tile_mirror(n), f"[{n * n}] the tile restitutions"),
+        ))
         mj = self.mj_model
         self.ball_body = mj.body(BALL_BODY).id
+        self.ball_pair = mj.pair(BALL_PAIR).id
+        self.bounce = bounce.BounceContact.of(mj, self.ball_pair, self.ball_body)
         jnt = mj.body_jntadr[self.ball_body]
         self.ball_qpos, self.ball_dof = int(mj.jnt_qposadr[jnt]), int(mj.jnt_dofadr[jnt])
         self._ball_inertia = np.array(mj.body_inertia[self.ball_body])
@@ -158,19 +173,44 @@ class Dribble(lg.LeggedEnv):
 
     # ------------------------------------------------------------------ model
     def model(self, info: dict):
-        """The layer's DR model, with this env's ball mass and ground friction."""
+        """The layer's DR model, with this env's ball mass and ground friction, and the
+        ball-floor contact of the tile under the ball (its friction; with
+        ``restitution``, the solref of its bounce, `ball_solref`)."""
         m = super().model(info)
         f = info["ball"]["mass"]
         floor = np.zeros(m.geom_friction.shape, bool)
         floor[self.ids.floor, 0] = True
-        return with_params(m, {
+        mu_ball = lg.physx_friction(BALL_FRICTION, info["ball_tile"]["friction"])
+        params = {
             "body_mass": m.body_mass.at[self.ball_body].set(BALL_MASS * f),
             "body_inertia": m.body_inertia.at[self.ball_body].set(
                 jnp.asarray(self._ball_inertia) * f),
             "geom_friction": jnp.where(floor, lg.physx_friction(ROBOT_FRICTION,
                                                                 info["ground_friction"]),
                                        m.geom_friction),
-        })
+            "pair_friction": m.pair_friction.at[self.ball_pair, 0:2].set(mu_ball),
+        }
+        if self.config.restitution:
+            params["pair_solref"] = m.pair_solref.at[self.ball_pair].set(self.ball_solref(info))
+        return with_params(m, params)
+
+    def ball_restitution(self, info: dict) -> jax.Array:
+        """The ball-floor contact's coefficient of restitution: PhysX's average of the
+        ball's (``ball_restitution``) and the tile's under the ball."""
+        return bounce.physx_restitution(self.config.ball_restitution,
+                                        info["ball_tile"]["restitution"])
+
+    def ball_solref(self, info: dict) -> jax.Array:
+        """``[2]`` the ball-floor pair's solref for `ball_restitution` (the env's ball
+        mass and contact friction; `symmrl.envs.dribble_bounce.bounce_solref`)."""
+        mu = lg.physx_friction(BALL_FRICTION, info["ball_tile"]["friction"])
+        return bounce.bounce_solref(self.ball_restitution(info),
+                                    BALL_MASS * info["ball"]["mass"], mu, self.bounce)
+
+    def _ball_tile(self, info: dict, ball: jax.Array) -> dict[str, jax.Array]:
+        """The friction and restitution of the tile under ``ball [3]``."""
+        i = tile_index(ball[:2], self.config.ground_tiles, self.config.tile_size)
+        return {"friction": info["tiles"][i], "restitution": info["tile_restitution"][i]}
 
     # ------------------------------------------------------------------ commands
     def _sample_cmd(self, u: jax.Array) -> dict[str, jax.Array]:
@@ -198,7 +238,7 @@ class Dribble(lg.LeggedEnv):
     def reset(self, key: jax.Array) -> State:
         """A fresh episode (cheap, no `mjx.forward`): q = q0·U(0.5, 1.5), q̇ = 0, base at
         U(±0.2) with yaw U(±π) and velocities U(±0.5); ball at U(±1, ±1, 0.5 ± 0.2) moving
-        at U(±0.5, ±0.5, ±0.3)."""
+        at U(±0.5, ±0.5, ±0.3); the tiles' friction and restitution."""
         k_info, k_dr, k_u = jax.random.split(key, 3)
         cfg, nj = self.config, GO1.num_joints
         n_tiles = cfg.ground_tiles ** 2
@@ -226,6 +266,10 @@ class Dribble(lg.LeggedEnv):
                              jnp.asarray(0.5 * (r[0] + r[1]), lg.default_float()))
         q0 = jnp.asarray(GO1.default_pose)
         tiles = jnp.broadcast_to(lerp(cfg.ground_friction, u_ball[2:]), (n_tiles,))
+        # from a key of their own: the draws above are those of before restitution
+        u_rest = jax.random.uniform(jax.random.fold_in(k_u, 1), (n_tiles,))
+        ground = {"tiles": tiles, "tile_restitution": jnp.broadcast_to(
+            lerp(cfg.ground_restitution, u_rest), (n_tiles,))}
         info = self.info_spec.build({
             **legged, "key": k_info, "t": jnp.zeros((), jnp.int32),
             "shared": {"step": jnp.zeros((), jnp.int32)}, "cmd": self._sample_cmd(u_cmd),
@@ -233,7 +277,8 @@ class Dribble(lg.LeggedEnv):
             "ball_obs": dro.ball_local(base[3:7], base[0:3], ball),
             "ball": {"mass": lerp(cfg.ball_mass_factor, u_ball[0]),
                      "drag": lerp(cfg.ball_drag_range, u_ball[1])},
-            "ground_friction": tiles[n_tiles // 2], "tiles": tiles,  # spawn: the middle tile
+            "ground_friction": tiles[n_tiles // 2], **ground,  # spawn: the middle tile
+            "ball_tile": self._ball_tile(ground, ball),
             "action": jnp.zeros(nj), "prev_action": jnp.zeros(nj), "target": q0,
             "prev_target": q0, "last_qvel": jnp.zeros(nj),
         })
@@ -304,6 +349,7 @@ class Dribble(lg.LeggedEnv):
             "ball_obs": ball_obs, "ball": {**info["ball"], "drag": drag},
             "ground_friction": info["tiles"][tile_index(base[:2], cfg.ground_tiles,
                                                         cfg.tile_size)],
+            "ball_tile": self._ball_tile(info, ball),
             "action": sim.action, "prev_action": info["action"],
             "target": GO1.joint_targets(sim.applied), "prev_target": info["target"],
             "last_qvel": k.qd,

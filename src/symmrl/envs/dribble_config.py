@@ -161,7 +161,17 @@ class DribbleConfig(LeggedConfig):
     """per step, the observed ball position updates with this probability (else stale)"""
     ground_friction: tuple[float, float] = GROUND_FRICTION
     """ground (tile) friction ~ U(range), per tile, drawn at every reset; the floor gets
-    PhysX's average of the robot's and the tile's under the trunk"""
+    PhysX's average of the robot's and the tile's under the trunk, the ball's contact
+    that of the ball's (the robot's 1.0) and the tile's under the ball"""
+    ground_restitution: tuple[float, float] = (0.0, 1.0)
+    """ground (tile) restitution ~ U(range), per tile, drawn at every reset (the
+    reference's); the ball-floor contact bounces with PhysX's average of the ball's and
+    the tile's under the ball (`symmrl.envs.dribble_bounce`)"""
+    ball_restitution: float = 0.0
+    """the ball's own restitution (the reference's: Isaac Gym's default material, 0)"""
+    restitution: bool = True
+    """model the ball's bounce (the reference's restitution); False: the ball-floor
+    contact is inelastic, MuJoCo's default solref (0.02, 1), as before it was modelled"""
     ground_tiles: int = 21
     """tiles per side of the ground's square grid (odd: the spawn is the centre of the
     middle tile, and the grid mirrors into itself); the reference's 20 x 20; 1: one
@@ -183,6 +193,11 @@ class DribbleConfig(LeggedConfig):
                 and self.ground_tiles % 2 == 1):
             raise ValueError(f"ground_tiles must be an odd positive int (1: one tile), got "
                              f"{self.ground_tiles!r}")
+        lo, hi = self.ground_restitution
+        if not 0.0 <= lo <= hi <= 1.0 or not 0.0 <= self.ball_restitution <= 1.0:
+            raise ValueError("ground_restitution must be a range within [0, 1] and "
+                             "ball_restitution within [0, 1], got "
+                             f"{self.ground_restitution!r}, {self.ball_restitution!r}")
         if not self.tile_size > 0:
             raise ValueError(f"tile_size must be > 0, got {self.tile_size!r}")
         if self.eval_cmd is not None and len(self.eval_cmd) != 2:
