@@ -8,7 +8,7 @@
 # continued with --resume, so a second device call on a still-warm machine (RUNS outside
 # the carried tree, e.g. /tmp/runs_gpu) extends the first call's runs. TRAIN_ENV
 # ("KEY=VALUE ..."): task overrides for new runs (train --env); resumed runs keep theirs.
-# VARIANTS (default "ppo aug eqic"): which variants, in order.
+# VARIANTS (default "ppo aug eqic"; mirror is the fourth): which variants, in order.
 # Results: $OUT/runs.tgz (or ./runs.tgz; rewritten after each run), and the runs' stdout
 # in $OUT/train_*.log.
 set -u

@@ -1,4 +1,4 @@
-"""Training throughput of ppo / aug / eqic next to the raw env, in one process.
+"""Training throughput of ppo / aug / eqic (or mirror) next to the raw env, in one process.
 
 For each variant: one jitted call of ``--updates`` PPO updates (rollout of T steps over
 N envs + 5 epochs x 4 minibatches), timed after compiling; env steps/s = N*T*updates /
@@ -26,7 +26,7 @@ from symmrl import compile_cache
 from symmrl.cli import parse_overrides
 from symmrl.envs import make
 from symmrl.ppo import parallel
-from symmrl.ppo.config import PPOConfig
+from symmrl.ppo.config import VARIANTS, PPOConfig
 from symmrl.ppo.rollout import rollout
 from symmrl.ppo.train import Trainer
 
@@ -104,7 +104,8 @@ def main():
     p.add_argument("--num-envs", type=int, default=8192)
     p.add_argument("--updates", type=int, default=10,
                    help="PPO updates per timed call (train's --updates-per-call, default 10)")
-    p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"])
+    p.add_argument("--variants", nargs="+", default=["ppo", "aug", "eqic"],
+                   choices=list(VARIANTS))
     p.add_argument("--reps", type=int, default=1, help="timed calls per variant (median)")
     p.add_argument("--override", nargs="+", default=[], metavar="KEY=VALUE",
                    help="task config overrides, as train's --env (e.g. solver_contacts=support)")

@@ -15,6 +15,7 @@ from symmrl.ppo.losses import (
     augmented_loss,
     behavior_weight,
     mirror_inputs,
+    mirror_loss,
     ppo_loss,
 )
 from symmrl.symmetry import MDPSymmetry, SignedPerm
@@ -97,6 +98,24 @@ def test_mirror_inputs():
     np.testing.assert_array_equal(o, [[[1.0, 2.0]], [[-2.0, -1.0]]])
     np.testing.assert_array_equal(c, [[[3.0, 4.0]], [[-4.0, -3.0]]])
     np.testing.assert_array_equal(a, [[[5.0]], [[-5.0]]])
+
+
+def test_mirror_loss_hand_computed_with_the_target_detached():
+    """rsl_rl's mirror loss: mean over samples and actions of (μ(g·s) − g·μ(s))², the
+    gradient through μ(g·s) only. y → −y on a linear policy μ(s) = s W."""
+    y = SignedPerm([0, 1], [1, -1])
+    ga = GroupArrays.from_symmetry(MDPSymmetry(y, y, y))
+    lin = lambda p, obs: (obs @ p["w"], p["log_std"])
+    params = {"w": jnp.array([[1.0, 2.0], [0.0, 1.0]]), "log_std": jnp.zeros(2)}
+    obs = jnp.array([[1.0, 1.0], [2.0, 0.0]])
+    # s1: μ(g·s) = (1, 1), g·μ(s) = (1, −3), squared error (0, 16); s2: (2, 4) vs (2, −4),
+    # (0, 64); mean over 2 samples x 2 actions: 80 / 4 = 20
+    loss, grad = jax.value_and_grad(mirror_loss)(params, obs, lin, ga)
+    np.testing.assert_allclose(loss, 20.0, rtol=1e-6)
+    # dL/dW = 2 / (N·A) Σ (g·s)ᵀ (μ(g·s) − g·μ(s)): (1, −1)ᵀ(0, 4) + (2, 0)ᵀ(0, 8), x ½;
+    # with the target's gradient too it would be [[0, 20], [0, 0]]
+    np.testing.assert_allclose(grad["w"], [[0.0, 10.0], [0.0, -2.0]], rtol=1e-6)
+    np.testing.assert_array_equal(grad["log_std"], 0.0)  # the std is not in it
 
 
 def test_adaptive_lr():

@@ -1,7 +1,9 @@
-"""PPO update: augmentation is a no-op for exactly symmetric nets, seeds vmap, and every
-variant solves the probe task (symmrl.ppo.train)."""
+"""PPO update: augmentation is a no-op for exactly symmetric nets, seeds vmap, every
+variant solves the probe task, and the mirror variant is ppo plus rsl_rl's mirror loss
+(symmrl.ppo.train)."""
 
 import dataclasses
+import functools
 import os
 import time
 
@@ -12,9 +14,9 @@ import numpy as np
 import pytest
 
 from symmrl.envs import make
-from symmrl.normalize import update_stats
+from symmrl.normalize import init_stats, update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec
-from symmrl.ppo.losses import Batch, old_outputs
+from symmrl.ppo.losses import Batch, act_on, mirror_loss, old_outputs
 from symmrl.ppo.train import Trainer
 
 TINY = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=1,
@@ -143,10 +145,16 @@ def test_seeds_are_independent_and_vmapped():
     assert not np.allclose(jax.tree.leaves(a)[0], jax.tree.leaves(b)[0])
 
 
+PROBE_GROUP = pytest.mark.xdist_group("probe_ppo")
+"""The probe ppo run's programs (init, 10 updates) are compiled once for the tests that
+train it (test_variant_solves_probe[ppo] and the mirror tests; tests/conftest.py's
+session compile cache) when they share a worker."""
+
 THRESHOLD = 20.0  # out of a maximum of 50 (reward <= 1 per step, 50-step episodes)
 
 
-@pytest.mark.parametrize("case", list(golden_record.PROBE_CASES))
+@pytest.mark.parametrize("case", [pytest.param(c, marks=PROBE_GROUP) if c == "ppo" else c
+                                  for c in golden_record.PROBE_CASES])
 def test_variant_solves_probe(case):
     """Each variant learns the probe task, and its parameters after 10 and 60 updates are
     the golden ones (tests/golden/probe_train.npz, recorded before the legged-robot
@@ -258,3 +266,99 @@ def test_episode_stats_average_end_metrics_over_the_episodes_that_ended():
     none = episode_stats(SimpleNamespace(**{**vars(tr), "terminated": term * 0,
                                             "truncated": trunc * 0}))
     assert np.isnan(float(none["episode/early"]))
+
+
+def _mirror_loss_fn(trainer, obs):
+    """``params -> mirror loss`` at ``obs`` with a non-trivial (symmetric) normaliser."""
+    stats = update_stats(init_stats(obs.shape[-1]), 2.0 * obs + 0.3, trainer.symmetry.obs)
+    params = jax.jit(trainer.ac.init)(jax.random.PRNGKey(0))
+    return params, lambda p: mirror_loss(p, obs, trainer.policy_fn(stats), trainer.group)
+
+
+def test_mirror_loss_is_zero_for_eqic_and_shrinks_under_its_gradient_for_an_mlp():
+    env = make("probe", num_envs=TINY.num_envs)
+    obs = _probe_samples(64)[0]
+    params, loss = _mirror_loss_fn(Trainer(env, TINY, "eqic"), obs)
+    assert float(jax.jit(loss)(params)) < 1e-12  # exactly equivariant: float rounding only
+    params, loss = _mirror_loss_fn(Trainer(env, TINY, "mirror"), obs)
+    loss = jax.jit(loss)
+    first = float(loss(params))
+    assert first > 1e-2, first  # a random MLP is not equivariant
+    step = jax.jit(lambda p: jax.tree.map(lambda x, g: x - 0.5 * g, p, jax.grad(loss)(p)))
+    for _ in range(20):  # plain gradient descent on the mirror loss alone
+        params = step(params)
+    last = float(loss(params))
+    print(f"mirror loss of a random MLP {first:.3g}, after 20 SGD steps {last:.3g}")
+    assert last < first / 10, (first, last)
+
+
+def _probe_train(variant, mirror_loss_coef=None):
+    """Trains on the probe task as `golden_record.probe_run` does (64 envs, (32, 32) nets,
+    seed 0, 6 calls of 10 updates; the same programs for ppo). Returns a dict of host
+    copies: the initial params, the state and metrics after the first call, the final
+    state, the per-update returns, and the trainer."""
+    overrides = {} if mirror_loss_coef is None else {"mirror_loss_coef": mirror_loss_coef}
+    cfg = PPOConfig(num_envs=64, num_steps=24, learning_rate=1e-3, actor_hidden=(32, 32),
+                    critic_hidden=(32, 32), **overrides)
+    tr = Trainer(make("probe", num_envs=cfg.num_envs), cfg, variant)
+    st, run, returns = tr.init_seeds(0, 1), tr.runner(golden_record.PROBE_UPDATES_PER_CALL), []
+    out = {"trainer": tr, "init": jax.device_get(st.params)}
+    for call in range(golden_record.PROBE_CALLS):
+        st, m = run(st)  # the runner donates its input state: keep host copies
+        returns.append(np.asarray(m["episode/return"]))
+        if call == 0:
+            out["first"], out["first_metrics"] = jax.device_get((st, m))
+    out["final"], out["returns"] = jax.device_get(st), np.concatenate(returns)
+    return out
+
+
+@pytest.fixture(scope="module")
+def probe_train():
+    """`_probe_train`, memoised for the module's tests."""
+    return functools.cache(_probe_train)
+
+
+def _leaves(tree):
+    return {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_leaves_with_path(tree)}
+
+
+@PROBE_GROUP
+def test_mirror_with_zero_coefficient_is_ppo_bit_for_bit(probe_train):
+    """mirror with mirror_loss_coef = 0 gives ppo's parameters exactly after the first
+    call (10 updates): the variant is ppo plus the term, which it computes and logs."""
+    ppo, zero = probe_train("ppo"), probe_train("mirror", 0.0)
+    assert "loss/mirror" not in ppo["first_metrics"]
+    assert float(zero["first_metrics"]["loss/mirror"].min()) > 1e-3
+    got, want = _leaves(zero["first"].params), _leaves(ppo["first"].params)
+    assert got.keys() == want.keys()
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    start = _leaves(ppo["init"])
+    assert all(not np.array_equal(want[k], start[k]) for k in want)  # the updates moved them
+
+
+def _equivariance_error(tr, st):
+    """mean |μ(g·s) − g·μ(s)| / mean |μ(s)| of the policy's means at the envs' current
+    observations (one per env, spread over the episodes)."""
+    policy, g = tr.policy_fn(st.obs_stats), jax.tree.map(lambda x: x[1], tr.group)
+    obs = st.env_state.obs
+    mean = policy(st.params, obs)[0]
+    mean_g = policy(st.params, act_on(obs, g.obs_perm, g.obs_sign))[0]
+    err = jnp.linalg.norm(mean_g - act_on(mean, g.action_perm, g.action_sign), axis=-1)
+    return float(err.mean() / jnp.linalg.norm(mean, axis=-1).mean())
+
+
+@PROBE_GROUP
+def test_mirror_variant_solves_probe_and_is_more_equivariant_than_ppo(probe_train):
+    """--variant mirror (default coefficient) learns the probe task, and its final policy's
+    equivariance error is below ppo's at the same seed and steps (measured, seed 0: 0.31
+    against 0.53; seeds 0-4: 0.21-0.31 against 0.53-1.08)."""
+    errors = {}
+    for variant in ("ppo", "mirror"):
+        run = probe_train(variant)
+        errors[variant] = _equivariance_error(run["trainer"], run["final"])
+        last = float(np.nanmean(run["returns"][-5:]))
+        print(f"{variant}: return last 5 updates {last:.1f}, equivariance error "
+              f"{errors[variant]:.3f}")
+        assert last > THRESHOLD, (variant, last)
+    assert errors["mirror"] < 0.75 * errors["ppo"], errors

@@ -27,7 +27,8 @@ def _flat(text):
 def test_help_lists_tasks_variants_and_options(capsys):
     assert train.main(["--help"]) == 0
     out = capsys.readouterr().out
-    for word in ("probe", "stand_turn", "ppo", "aug", "eqic", "--num-envs", "--total-steps",
+    for word in ("probe", "stand_turn", "ppo", "aug", "eqic", "mirror", "--mirror-loss-coef",
+                 "--num-envs", "--total-steps",
                  "--seeds", "--resume", "--config", "--learning-rate", "--max-grad-global-norm",
                  "--env"):
         assert word in out, word
@@ -88,6 +89,9 @@ def test_unknown_variant_names_choices(capsys):
     assert train.main(["--variant", "eqi"]) == 2
     err = _flat(capsys.readouterr().err)
     assert "ppo" in err and "eqic" in err
+    assert train.main(["--variant", "bogus"]) == 2
+    err = _flat(capsys.readouterr().err)
+    assert "bogus" in err and all(v in err for v in ("ppo", "aug", "eqic", "mirror")), err
 
 
 def test_unknown_yaml_key(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""``python -m symmrl.train``: train PPO / PPOaug / PPOeqic on a registered task.
+"""``python -m symmrl.train``: train PPO / PPOaug / PPOeqic / PPO + mirror loss on a task.
 
 Examples::
 
@@ -111,7 +111,8 @@ def resume_changes(before: TrainConfig, after: TrainConfig,
 
 @dataclasses.dataclass(frozen=True)
 class TrainCLI:
-    """Train PPO (ppo), PPO with mirrored minibatches (aug) or equivariant PPO (eqic)."""
+    """Train PPO (ppo), PPO with mirrored minibatches (aug), equivariant PPO (eqic) or PPO
+    with rsl_rl's mirror loss (mirror)."""
 
     train: Annotated[TrainConfig, tyro.conf.OmitArgPrefixes]
     config: str | None = None
@@ -208,7 +209,8 @@ def _parse(argv: Sequence[str] | None) -> tuple[TrainConfig, str | None, str | N
         f"{TrainCLI.__doc__}\n\ntasks: {', '.join(_tasks())}.\n\npresets (--config NAME): "
         f"{', '.join(_presets())}.\n\nvariants: ppo (MLP actor-critic), aug (MLPs + "
         "minibatches augmented with their mirror images), eqic (equivariant actor with tied "
-        "std, invariant critic).\n\nOn a CPU without --config or --resume the defaults are a "
+        "std, invariant critic), mirror (MLPs + rsl_rl's mirror loss on the action means, "
+        "weight --mirror-loss-coef).\n\nOn a CPU without --config or --resume the defaults are a "
         f"small first run ({CPU_FIRST_RUN['num_envs']} envs, {CPU_FIRST_RUN['updates']} "
         "updates); --config stand_turn gives the full run (the task's preset), --config "
         "stand_turn_reference the reference's 5.9e9 steps.\n\n" + EXIT_CODES + ".\n\n"

@@ -2,9 +2,9 @@
 
 `PPOConfig` holds the algorithm's hyperparameters (the reference's rsl_rl values for
 stand turning are the defaults); `TrainConfig` adds the run: task, variant, budget,
-seeds, output. `Variant` names the three methods of the paper, and `VARIANTS` maps each
-to the two switches of the one algorithm (which networks; whether minibatches are
-augmented with their mirror images).
+seeds, output. `Variant` names the three methods of the paper and rsl_rl's mirror loss,
+and `VARIANTS` maps each to the switches of the one algorithm (which networks; whether
+minibatches are augmented with their mirror images; whether the mirror loss is added).
 
 YAML presets (``configs/*.yaml``) are partial overrides: `from_dict` builds a config from
 nested dicts with `symmrl.config.replace_checked`, rejecting unknown keys and wrong
@@ -23,7 +23,7 @@ import tyro
 from symmrl import compile_cache as _compile_cache
 from symmrl.config import check_fields, merge_overrides, replace_checked
 
-Variant = Literal["ppo", "aug", "eqic"]
+Variant = Literal["ppo", "aug", "eqic", "mirror"]
 LRSchedule = Literal["fixed", "adaptive"]
 Activation = Literal["elu", "relu", "tanh", "silu"]
 PermutationMode = Literal["update", "epoch"]
@@ -34,16 +34,19 @@ CheckpointPhysics = Literal["integration", "full"]
 
 
 class VariantSpec(NamedTuple):
-    """The two switches that make a variant: network kind and minibatch augmentation."""
+    """The switches that make a variant: network kind, minibatch augmentation and the
+    mirror loss (`symmrl.ppo.losses.mirror_loss`, weighted by `PPOConfig.mirror_loss_coef`)."""
 
     nets: str
     augment: bool
+    mirror_loss: bool = False
 
 
 VARIANTS: dict[str, VariantSpec] = {
     "ppo": VariantSpec(nets="mlp", augment=False),
     "aug": VariantSpec(nets="mlp", augment=True),
     "eqic": VariantSpec(nets="equivariant", augment=False),
+    "mirror": VariantSpec(nets="mlp", augment=False, mirror_loss=True),
 }
 
 
@@ -94,6 +97,11 @@ class PPOConfig:
     """aug only: self-normalise the weighted surrogate over the minibatch's copies
     (sum w*term / sum w). Off: mean over all copies, so discounted mirrored samples dilute
     the policy gradient next to the entropy bonus (measured: half ppo's gradient norm)."""
+    mirror_loss_coef: float = 0.1
+    """mirror only: weight of the mirror loss mean((mu(g.s) - stop_grad(g.mu(s)))^2) on the
+    action means, added to each minibatch's PPO loss (rsl_rl's symmetry extension,
+    mirror_loss_coeff; its default 0.0 turns the term off, 0.1 is Isaac Lab's G1 symmetry
+    preset). 0: exactly ppo."""
     gamma: float = 0.99
     """Discount factor."""
     gae_lambda: float = 0.95
@@ -160,7 +168,7 @@ class PPOConfig:
                              f"{self.aug_weight_max!r}")
         if self.dual_clip is not None and not self.dual_clip > 1.0:
             raise ValueError(f"dual_clip must be > 1 or null (off), got {self.dual_clip!r}")
-        for name in ("clip_eps", "value_coef", "entropy_coef"):
+        for name in ("clip_eps", "value_coef", "entropy_coef", "mirror_loss_coef"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("gamma", "gae_lambda"):
@@ -195,7 +203,8 @@ class TrainConfig:
     task: str = "stand_turn"
     """Registered task name (see --help for the list)."""
     variant: Variant = "eqic"
-    """ppo: MLP actor-critic; aug: MLPs + mirrored minibatches; eqic: equivariant actor, invariant critic."""
+    """ppo: MLP actor-critic; aug: MLPs + mirrored minibatches; eqic: equivariant actor,
+    invariant critic; mirror: MLPs + rsl_rl's mirror loss (--mirror-loss-coef)."""
     total_steps: int = 8192 * 24 * 30000
     """Environment steps per seed (rounded down to whole updates)."""
     seed: int = 13

@@ -12,6 +12,9 @@ of the *rollout* policy at the mirrored samples, π_old(g·a | g·s) and V_old(g
 (computed once per update, see `symmrl.ppo.train`). The reference (rsl_rl's
 ``ppo_augment``) copies the original log-prob and value instead, which is only right if
 the old policy is already equivariant and the old critic invariant.
+
+Mirror loss (variant ``mirror``, rsl_rl's symmetry extension): `mirror_loss`, a soft
+equivariance penalty on the action means, added to each minibatch's PPO loss.
 """
 
 from __future__ import annotations
@@ -186,6 +189,33 @@ def mirror_inputs(ga: GroupArrays, obs, critic_obs, action):
         return act_on(obs, op, os_), act_on(critic_obs, cp, cs), act_on(action, ap, as_)
 
     return jax.vmap(one)(*ga)
+
+
+def mirror_loss(params: Any, obs: jax.Array, policy: Policy, ga: GroupArrays) -> jax.Array:
+    """rsl_rl's mirror loss on the action means: mean((μ(g·s) − sg[g·μ(s)])²), a scalar.
+
+    As rsl_rl's ``Symmetry.compute_loss`` (``rsl_rl/extensions/symmetry.py``): the policy
+    mean at each mirrored observation g·s is pulled towards the mirror of its mean at s,
+    whose gradient is stopped (the target is detached); the mean is over the elements
+    g ≠ e, the samples and the action dimensions (``nn.functional.mse_loss``); the std
+    and the critic are not in it. It is 0 exactly when μ is equivariant on ``obs``.
+
+    Args:
+      params: the train state's parameters (``policy`` reads ``params["actor"]``).
+      obs: ``[N, O]`` raw actor observations (``policy`` normalises them).
+      policy: ``(params, obs) -> (mean, log_std)``.
+      ga: the group's arrays (`GroupArrays.from_symmetry`; element 0 is the identity).
+    """
+    mean, _ = policy(params, obs)
+    target = jax.lax.stop_gradient(mean)
+    others = jax.tree.map(lambda x: x[1:], ga)
+
+    def one(op, os_, ap, as_):
+        pred, _ = policy(params, act_on(obs, op, os_))
+        return jnp.mean((pred - act_on(target, ap, as_)) ** 2)
+
+    return jnp.mean(jax.vmap(one)(others.obs_perm, others.obs_sign, others.action_perm,
+                                  others.action_sign))
 
 
 def old_outputs(

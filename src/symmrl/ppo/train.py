@@ -8,8 +8,9 @@ and exposes pure functions of the `TrainState`:
   advantage normalisation over the whole buffer, then ``num_epochs`` × ``num_minibatches``
   gradient steps; for the ``aug`` variant every minibatch holds all its group images
   (mirrored once per update in `Trainer.group_batch`) and the loss is a ``vmap`` over
-  group elements (see `symmrl.ppo.losses`); finally the normalisers absorb the
-  rollout's observations;
+  group elements (see `symmrl.ppo.losses`); for the ``mirror`` variant each minibatch's
+  loss adds ``mirror_loss_coef`` times rsl_rl's mirror loss (`losses.mirror_loss`,
+  logged as ``loss/mirror``); finally the normalisers absorb the rollout's observations;
 * `Trainer.runner(k, seeds)`: a jitted, buffer-donating `lax.scan` of ``k`` updates, vmapped
   over seeds when ``seeds > 1``;
 * `Trainer.run_updates_upto(state, n, k_max)`: a run-time number ``n <= k_max`` of updates
@@ -42,6 +43,7 @@ from symmrl.ppo.losses import (
     augmented_loss,
     behavior_weight,
     mirror_inputs,
+    mirror_loss,
     old_outputs,
 )
 from symmrl.ppo.policy_io import actor_policy
@@ -58,8 +60,9 @@ class Trainer:
     Args:
       env: a `VecEnv` from `symmrl.envs.make(name, num_envs=cfg.num_envs)`.
       cfg: the PPO hyperparameters.
-      variant: ``"ppo"``, ``"aug"`` or ``"eqic"`` (see `symmrl.ppo.config.VARIANTS`), or a
-        `VariantSpec` directly (e.g. equivariant nets *and* augmentation, for tests).
+      variant: ``"ppo"``, ``"aug"``, ``"eqic"`` or ``"mirror"`` (see
+        `symmrl.ppo.config.VARIANTS`), or a `VariantSpec` directly (e.g. equivariant nets
+        *and* augmentation, for tests).
     """
 
     def __init__(self, env: Any, cfg: PPOConfig, variant: str | VariantSpec):
@@ -190,11 +193,19 @@ class Trainer:
         )
 
     def minibatch_loss(self, params, policy, value, mb: Batch):
-        """The loss of one minibatch of `group_batch` layout, averaged over its images."""
+        """The loss of one minibatch of `group_batch` layout, averaged over its images;
+        with the mirror loss on (`VariantSpec.mirror_loss`) plus ``mirror_loss_coef``
+        times `losses.mirror_loss` at the collected observations (image 0), as rsl_rl
+        adds it to each minibatch's loss (aux ``loss/mirror``)."""
         n_g = mb.obs.shape[0]
         share = lambda x: jnp.broadcast_to(x, (n_g, *x.shape))
         batches = mb._replace(advantage=share(mb.advantage), returns=share(mb.returns))
-        return augmented_loss(params, batches, policy, value, self.cfg)
+        loss, aux = augmented_loss(params, batches, policy, value, self.cfg)
+        if self.spec.mirror_loss:
+            mirror = mirror_loss(params, mb.obs[0], policy, self.group)
+            loss = loss + self.cfg.mirror_loss_coef * mirror
+            aux = {**aux, "loss/mirror": mirror}
+        return loss, aux
 
     def minibatches(self, groups: Batch, perm: jax.Array) -> Batch:
         """``groups`` shuffled by ``perm [N]`` and split: leaves ``[M, ...]`` (one gather
