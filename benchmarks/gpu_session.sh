@@ -15,7 +15,10 @@
 # (train_throughput with acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip), "env_door" (the door
 # task vs its bare physics, then stand_turn on the same card), "env_tasks" (door, slope,
-# dribble and float32 physics matmuls vs stand_turn, one process). TRAIN_ENV (e.g.
+# dribble and float32 physics matmuls vs stand_turn, one process), "eval" (the paper's
+# protocol, `symmrl.eval`, on each run folder in EVAL_RUNS, e.g. "docs/runs/s10_ref_ppo
+# docs/runs/s10_ref_aug": $OUT/eval_paper_NAME.json each), "peer_brax" (issue 18's peer
+# benchmark, PEER_STEPS env steps per trainer, default 4e7; needs .whl/gpu). TRAIN_ENV (e.g.
 # "solver_contacts=support"): task overrides for new training runs. TOTAL_STEPS (default
 # 2e9, i.e. time-limited): the same step budget for every variant. TRAIN_FLAGS: extra
 # flags for symmrl.train (e.g. "--aug-weight-norm"). Training runs
@@ -91,6 +94,19 @@ stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 819
 # learning in the update's cost (H100, 22:13 UTC: acting <= 0.005 of 0.25-0.45 µs/step)
 stage train_breakdown 400 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 \
   --reps 3 --breakdown
+# the paper's protocol (2000 envs x 10 episodes per turn): ~90 s per turn with its compile
+# on an H200 (session 9), so a cap of 200 s per run
+if want eval; then
+  for r in ${EVAL_RUNS:-}; do
+    n=$(basename "$r"); t=$(left); [ "$t" -gt 200 ] && t=200
+    [ "$t" -le 10 ] && { echo "skip eval $n: no time left"; continue; }
+    echo "== eval $n (cap ${t}s) $(date -u +%H:%M:%S)"
+    timeout "$t" python3 -m symmrl.eval --run "$r" --out "$out/eval_paper_$n.json" 2>&1 \
+      | tee "$out/eval_$n.txt" | tail -n 25
+  done
+fi
+stage peer_brax 560 python3 benchmarks/peer_brax.py --steps "${PEER_STEPS:-40000000}" \
+  --out "$out/peer_brax.json"
 read -ra variants <<< "${VARIANTS:-ppo aug eqic}"
 per=$(( ($(left) - 20) / ${#variants[@]} ))
 if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
