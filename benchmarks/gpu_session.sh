@@ -15,7 +15,8 @@
 # (train_throughput with acting vs learning) and "env_triton"
 # (XLA's Triton GEMM for every matmul, the MJX docs' +30 % tip), "env_door" (the door
 # task vs its bare physics, then stand_turn on the same card), "env_tasks" (door, slope,
-# dribble and float32 physics matmuls vs stand_turn, one process), "eval" (the paper's
+# dribble and float32 physics matmuls vs stand_turn, one process), "env_f32" (only the
+# float32 matmuls vs stand_turn's default), "eval" (the paper's
 # protocol, `symmrl.eval`, on each run folder in EVAL_RUNS, e.g. "docs/runs/s10_ref_ppo
 # docs/runs/s10_ref_aug": $OUT/eval_paper_NAME.json each), "peer_brax" (issue 18's peer
 # benchmark, PEER_STEPS env steps per trainer, default 4e7; needs .whl/gpu). TRAIN_ENV (e.g.
@@ -49,6 +50,9 @@ stage env_door 360 bash -c "python3 benchmarks/env_throughput.py --task door --n
 # full float32 matmul precision (TF32 off; issue 20's item 5): "vs base" is the ratio
 stage env_tasks 420 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
   --compare matmul_precision=float32 task=door task=slope task=dribble
+# the float32 physics matmuls alone (env_tasks without the other tasks)
+stage env_f32 420 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
+  --compare matmul_precision=float32
 # solver settings at 8192 envs, one process, ratios to the reference settings ("base").
 # solver_iterations=1 is measured for the record only: it chatters at rest (MJCF README).
 stage env_matrix 220 python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2 \
