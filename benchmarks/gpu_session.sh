@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every GPU figure of the project in one device call that ends within BUDGET seconds
-# (default 570): nets, env throughput, training throughput, then stand_turn training of
-# ppo / aug / eqic (or VARIANTS) sharing what time is left. Each stage writes $OUT/<stage>.txt as it
+# (default 570): nets, evaluations, env throughput, training throughput, then stand_turn
+# training of ppo / aug / eqic (or VARIANTS) sharing what time is left; stages run in
+# this file's order, whatever the order in STAGES. Each stage writes $OUT/<stage>.txt as it
 # finishes, so a call cut short still returns the stages done.
 #   source benchmarks/device_setup.sh && bash benchmarks/gpu_session.sh
 # Give the device call a timeout of at least BUDGET + 60 s: the setup (wheels) comes
@@ -43,6 +44,17 @@ stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
 # matmul precision: nets always true float32 (its equivariance check); the rest use the
 # caller's JAX_DEFAULT_MATMUL_PRECISION (unset: JAX's default, TF32 on H100).
 stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.py --repeats 5
+# the paper's protocol (2000 envs x 10 episodes per turn): ~90 s per turn with its compile
+# on an H200 (session 9), so a cap of 200 s per run
+if want eval; then
+  for r in ${EVAL_RUNS:-}; do
+    n=$(basename "$r"); t=$(left); [ "$t" -gt 200 ] && t=200
+    [ "$t" -le 10 ] && { echo "skip eval $n: no time left"; continue; }
+    echo "== eval $n (cap ${t}s) $(date -u +%H:%M:%S)"
+    timeout "$t" python3 -m symmrl.eval --run "$r" --out "$out/eval_paper_$n.json" 2>&1 \
+      | tee "$out/eval_$n.txt" | tail -n 25
+  done
+fi
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
 stage env_door 360 bash -c "python3 benchmarks/env_throughput.py --task door --num-envs 8192 4096 \
   16384 --steps 50 --reps 2 && python3 benchmarks/env_throughput.py --num-envs 8192 --steps 50 --reps 2"
@@ -98,17 +110,6 @@ stage train_throughput 330 python3 benchmarks/train_throughput.py --num-envs 819
 # learning in the update's cost (H100, 22:13 UTC: acting <= 0.005 of 0.25-0.45 µs/step)
 stage train_breakdown 400 python3 benchmarks/train_throughput.py --num-envs 8192 --updates 10 \
   --reps 3 --breakdown
-# the paper's protocol (2000 envs x 10 episodes per turn): ~90 s per turn with its compile
-# on an H200 (session 9), so a cap of 200 s per run
-if want eval; then
-  for r in ${EVAL_RUNS:-}; do
-    n=$(basename "$r"); t=$(left); [ "$t" -gt 200 ] && t=200
-    [ "$t" -le 10 ] && { echo "skip eval $n: no time left"; continue; }
-    echo "== eval $n (cap ${t}s) $(date -u +%H:%M:%S)"
-    timeout "$t" python3 -m symmrl.eval --run "$r" --out "$out/eval_paper_$n.json" 2>&1 \
-      | tee "$out/eval_$n.txt" | tail -n 25
-  done
-fi
 stage peer_brax 560 python3 benchmarks/peer_brax.py --steps "${PEER_STEPS:-40000000}" \
   --out "$out/peer_brax.json"
 read -ra variants <<< "${VARIANTS:-ppo aug eqic}"
