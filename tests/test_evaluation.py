@@ -80,6 +80,22 @@ def test_collect_keeps_the_counted_episodes_hand_worked():
     np.testing.assert_allclose(rec.valid, np.ones((2, 2)))
 
 
+def test_collect_reports_progress_from_inside_the_loop_and_keeps_its_records():
+    env = Scripted(M, R, L, TE, TR)
+    calls = []
+    run = lambda report: jax.device_get(jax.jit(lambda k: collect(
+        env, _policy, 0.0, k, metrics=("m",), episodes=2, discard=1, report=report,
+        report_every=2))(jax.random.PRNGKey(0)))
+    plain = run(None)
+    reported = run(lambda t, limit, done: calls.append((int(t), int(limit), int(done))))
+    jax.effects_barrier()
+    for a, b in zip(plain, reported, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # the loop runs 9 steps (env 0's episodes end at steps 3, 6, 9; env 1's at 2, 5, 8);
+    # after steps 2, 4, 6, 8 the fewest finished are env 0's 0, 1, 2, 2
+    assert sorted(calls) == [(2, 9, 0), (4, 9, 1), (6, 9, 2), (8, 9, 2)]
+
+
 def test_collect_stops_at_the_step_cap_with_invalid_slots():
     env = Scripted(M, R, L, TE, TR)
     rec = jax.device_get(collect(env, _policy, 0.0, jax.random.PRNGKey(0), metrics=("m",),

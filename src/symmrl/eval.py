@@ -164,7 +164,8 @@ def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
     res = evaluate_protocol(
         proto, make_env, act, policy.tree, settings=settings, run=overrides, seeds=seeds,
         episodes=size["episodes"], discard=size["discard"], seed=args.seed,
-        progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"))
+        progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"),
+        step_progress=lambda line: log(f"    [{time.monotonic() - t0:.0f} s] {line}"))
     return {"task": task, "variant": policy.meta["variant"], "seeds": seeds,
             "settings": {**dataclasses.asdict(args), **size, **dataclasses.asdict(settings),
                          "settle_s": settle_seconds(settings)},

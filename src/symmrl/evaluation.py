@@ -39,7 +39,9 @@ def settle_seconds(settings: Any) -> float:
 
 def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics: tuple[str, ...],
             episodes: int, discard: int = 1, settle_steps: int = 0,
-            max_steps: int | None = None) -> EpisodeRecords:
+            max_steps: int | None = None,
+            report: Callable[[Any, Any, Any], None] | None = None,
+            report_every: int = 500) -> EpisodeRecords:
     """Runs the policy's mean action in ``env`` until every env has finished
     ``discard + episodes`` episodes (or ``max_steps``), keeping the last ``episodes``.
 
@@ -54,6 +56,9 @@ def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics:
       settle_steps: ``settled`` sums only count steps with index ≥ this.
       max_steps: step cap (default ``(discard + episodes) * env.episode_length``, enough
         for episodes that all run to the time limit).
+      report: progress from inside the loop, ``report(steps, max_steps, done)`` every
+        ``report_every`` steps (a `jax.debug.callback`; ``done``: the fewest episodes any
+        env has finished, discarded ones included). None: no callback in the program.
 
     Jit-able; returns `EpisodeRecords` with ``B = env.num_envs``, ``E = episodes``.
     """
@@ -97,7 +102,12 @@ def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics:
         keep = 1.0 - done.astype(jnp.float32)
         cur = (c_sum * keep[:, None], c_set * keep[:, None], c_n * keep, c_nset * keep,
                c_ret * keep)
-        return t + 1, s, cur, rec, count + done.astype(jnp.int32)
+        count = count + done.astype(jnp.int32)
+        if report is not None:
+            jax.lax.cond((t + 1) % report_every == 0,
+                         lambda: jax.debug.callback(report, t + 1, limit, jnp.min(count)),
+                         lambda: None)
+        return t + 1, s, cur, rec, count
 
     _, _, _, rec, _ = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), s0, cur0,
                                                       rec0, count0))
@@ -113,6 +123,7 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
                       run: Mapping[str, Any] | None = None, seeds: int = 1, episodes: int = 10,
                       discard: int = 1, seed: int = 0,
                       progress: Callable[[str], None] | None = None,
+                      step_progress: Callable[[str], None] | None = None,
                       compiled: dict | None = None) -> dict[str, Any]:
     """Evaluates every condition of ``protocol`` for every seed.
 
@@ -126,6 +137,8 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
       episodes, discard: per env (see `collect`).
       seed: seed ``s`` of the policy runs with env key ``PRNGKey(seed + s)``.
       progress: called with one line per finished condition and seed.
+      step_progress: called with a line every 500 steps from inside each condition's
+        rollout (``"left: step 1000 of 11000, every env past 1 of 11 episodes"``).
       compiled: a dict to cache the jitted collectors in (reused across calls).
 
     Returns:
@@ -139,14 +152,17 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
     idx = {k: i for i, k in enumerate(protocol.metrics)}
     per: dict[str, list[dict[str, float]]] = {}
     for name, overrides in protocol.conditions(settings, run or {}).items():
-        ck = (name, episodes, discard, settle)
+        ck = (name, episodes, discard, settle, step_progress is not None)
         if ck not in compiled:  # the env and its collector, built once per condition
             env = make_env(overrides)
             dt = float(getattr(env.unwrapped, "dt", 1.0))
             steps = int(round(settle / dt)) if dt > 0 else 0
-            compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps: collect(
-                env, policy, p, k, metrics=protocol.metrics, episodes=episodes,
-                discard=discard, settle_steps=steps)))
+            report = None if step_progress is None else _step_reporter(
+                step_progress, name, discard + episodes)
+            compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps, report=report:
+                                        collect(env, policy, p, k, metrics=protocol.metrics,
+                                                episodes=episodes, discard=discard,
+                                                settle_steps=steps, report=report)))
         dt, run_condition = compiled[ck]
         per[name] = []
         for s in range(seeds):
@@ -169,6 +185,13 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
             for row, ms in rows.items():
                 per.setdefault(row, []).append(ms)
     return {"per_seed": per, "summary": {n: _summarise(ms) for n, ms in per.items()}}
+
+
+def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:
+    def report(t, limit, done):
+        line(f"{name}: step {int(t)} of at most {int(limit)}, every env past {int(done)} "
+             f"of {total} episodes")
+    return report
 
 
 def _summarise(ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
