@@ -3,6 +3,8 @@
 import glob
 import json
 import os
+import sys
+import types
 
 import jax
 import numpy as np
@@ -253,3 +255,52 @@ def test_diverged_run_exits_with_1(monkeypatch, capsys):
     monkeypatch.setattr(train, "run_status", boom)
     assert train.main(["--task", "probe", *TINY]) == 1
     assert "error: the parameters of seed(s) [13] became non-finite" in capsys.readouterr().err
+
+
+def test_wandb_project_syncs_tensorboard_and_resumes_the_same_wandb_run(tmp_path, monkeypatch,
+                                                                         capsys):
+    """--wandb-project: wandb.init(sync_tensorboard=True) before the TensorBoard writer
+    exists, the run's config, its name, an id kept in the run dir for --resume, finish at
+    the end. A stand-in module records the calls (CI installs no wandb; the real one was
+    checked by hand with WANDB_MODE=offline, docs/interfaces.md)."""
+    import tensorboardX
+
+    events = []
+
+    class FakeRun:
+        def finish(self):
+            events.append("finish")
+
+    fake = types.ModuleType("wandb")
+    fake.util = types.SimpleNamespace(generate_id=lambda: f"id{len(events)}")
+    fake.init = lambda **kw: events.append(("init", kw)) or FakeRun()
+    monkeypatch.setitem(sys.modules, "wandb", fake)
+    writer = tensorboardX.SummaryWriter
+
+    def recording_writer(*a, **k):
+        events.append("writer")
+        return writer(*a, **k)
+
+    monkeypatch.setattr(tensorboardX, "SummaryWriter", recording_writer)
+    cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
+    argv = ["--config", cfg_path, "--variant", "ppo", "--total-steps", "256", "--out",
+            str(tmp_path), "--name", "run", "--time-limit", "1e-6", "--wandb-project", "proj",
+            *TINY]
+    assert train.main(argv) == train.EXIT_STOPPED
+    assert train.main(["--resume", str(tmp_path / "run"), "--time-limit", "0"]) == 0
+    assert [e if isinstance(e, str) else e[0] for e in events] == [
+        "init", "writer", "finish", "init", "writer", "finish"]
+    first, again = events[0][1], events[3][1]
+    assert first["project"] == again["project"] == "proj" and first["name"] == "run"
+    assert first["sync_tensorboard"] and first["resume"] == "allow"
+    assert first["id"] == again["id"] == "id0"  # the resumed run continues the W&B run
+    assert (tmp_path / "run" / "wandb_id").read_text().strip() == "id0"
+    assert first["config"]["task"] == "probe" and first["config"]["wandb_project"] == "proj"
+
+
+def test_wandb_project_without_wandb_names_the_extra(tmp_path, monkeypatch):
+    from symmrl.ppo import wandb_sync
+
+    monkeypatch.setitem(sys.modules, "wandb", None)  # import wandb raises ImportError
+    with pytest.raises(ImportError, match=r"pip install 'symmrl\[wandb\]'"):
+        wandb_sync.start("proj", str(tmp_path), {})

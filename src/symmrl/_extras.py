@@ -1,6 +1,6 @@
 """Optional dependencies: importing one names the ``pip install symmrl[EXTRA]`` that brings it.
 
-The extras (pyproject.toml): ``viz`` rerun-sdk (`symmrl.view`), ``video``
+The extras (pyproject.toml): ``viz`` rerun-sdk (`symmrl.view`), ``wandb`` (``symmrl.train --wandb-project``), ``video``
 imageio-ffmpeg (``symmrl.view --mp4``), ``plot`` matplotlib (`symmrl.plot`), ``gym``
 gymnasium (`symmrl.envs.gym_vector`), ``tb`` tensorboard (the viewer of a run's
 ``tb/``), ``brax``, ``cuda12`` (a CUDA build of jax), ``all``.
@@ -12,7 +12,7 @@ import importlib
 from types import ModuleType
 
 PACKAGES = {"rerun": "rerun-sdk", "matplotlib": "matplotlib", "gymnasium": "gymnasium",
-            "mujoco_playground": "playground", "imageio_ffmpeg": "imageio-ffmpeg"}
+            "mujoco_playground": "playground", "imageio_ffmpeg": "imageio-ffmpeg", "wandb": "wandb"}
 """Module -> the distribution that provides it (for the message)."""
 
 

@@ -565,7 +565,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
     parallel.check_divisible(cfg.ppo.num_envs, mesh)
     lock, restore = claim_run_dir(run_dir, resume=bool(resume))
     stop = _StopFlag(cfg.time_limit, run_dir)
-    log = ckpt = None
+    log = ckpt = wb = None
     try:
         state = trainer.init_seeds(cfg.seed, cfg.seeds)
         ckpt = Checkpointer(os.path.join(run_dir, "checkpoints"), cfg.keep_checkpoints)
@@ -583,6 +583,9 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                       yaml.safe_dump(to_dict(cfg), sort_keys=False))
         total = cfg.num_updates
         evaluator = train_evaluator(cfg, trainer)
+        if cfg.wandb_project:  # before the TensorBoard writer: W&B patches it
+            from symmrl.ppo import wandb_sync
+            wb = wandb_sync.start(cfg.wandb_project, run_dir, to_dict(cfg))
         log = RunLogger(run_dir, total, cfg.ppo.batch_size, cfg.seeds, start, cfg.progress,
                         extra_fields=evaluator.names if evaluator else (),
                         extra_shown=evaluator.shown if evaluator else None)
@@ -650,6 +653,8 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
         stop.restore()
         if log is not None:
             log.close()
+        if wb is not None:  # after the writer's last flush
+            wb.finish()
         if ckpt is not None:
             ckpt.close()
         lock.release()

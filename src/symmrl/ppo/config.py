@@ -238,6 +238,10 @@ class TrainConfig:
     """Show a progress bar."""
     compile_cache: str = _compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off): a rerun or --resume of the same program loads its compiled XLA code instead of compiling again."""
+    wandb_project: str = ""
+    """Also log to this Weights & Biases project (pip install 'symmrl[wandb]'): the
+    TensorBoard scalars synced, the config, the run named after its directory;
+    WANDB_MODE=offline needs no account. '' = off."""
     eval_every: int = 0
     """Evaluate the task's protocol every this many updates during training (also after
     the first host call), logged as eval/<condition>/<metric> in metrics.csv and
