@@ -1,7 +1,9 @@
 """Test-session settings and the compiled functions several test files share.
 
 MJX jit on 2 CPU cores costs ~15-45 s per distinct function, so the pure stand_turn env
-(DR off) and its jitted reset and step are built once per session.
+(DR off) and its jitted reset and step are built once per session, and so are door's
+(DR on, pushes and obs noise off; tests/test_door.py and tests/test_view_door.py, on one
+xdist worker: group "door_step").
 
 JAX's persistent compilation cache is on for the session, in a fresh temporary directory
 (so CI's first run and any later run see the same empty cache): a program compiled twice
@@ -54,3 +56,24 @@ def pure_reset(pure):
 @pytest.fixture(scope="session")
 def pure_step(pure):
     return jax.jit(pure.step)
+
+
+@pytest.fixture(scope="session")
+def door_env():
+    """``make("door", push=False)``, obs noise off: the pure right-door env, DR on (pushes
+    and noise are independent draws, not mirrored)."""
+    import symmrl.envs as E
+
+    e = E.make("door", randomize=True, push=False)
+    e._noise = False
+    return e
+
+
+@pytest.fixture(scope="session")
+def door_reset(door_env):
+    return jax.jit(door_env.reset)
+
+
+@pytest.fixture(scope="session")
+def door_step(door_env):
+    return jax.jit(door_env.step)

@@ -23,7 +23,7 @@ from symmrl.envs.door import EXTRAS_SPEC, FRAME_SPEC, success
 from symmrl.envs.protocol import EpisodeRecords
 from symmrl.envs.robots import cyberdog2 as cd2
 
-# its module fixtures (compiled steps, trained runs) are built once, on one xdist worker
+# the session's compiled door step (tests/conftest.py) is built once, on one xdist worker
 pytestmark = pytest.mark.xdist_group("door_step")
 
 # door.urdf (SymmLoco legged_gym/resources/robots/cyberdog2/urdf/door.urdf), transcribed
@@ -35,21 +35,19 @@ M = np.diag([1.0, -1.0, 1.0])
 
 
 @pytest.fixture(scope="module")
-def env():
-    """DR on; pushes and obs noise off (independent draws, not mirrored)."""
-    e = E.make("door", randomize=True, push=False)
-    e._noise = False
-    return e
+def env(door_env):
+    """DR on; pushes and obs noise off (tests/conftest.py, shared with test_view_door)."""
+    return door_env
 
 
 @pytest.fixture(scope="module")
-def step(env):
-    return jax.jit(env.step)
+def step(door_step):
+    return door_step
 
 
 @pytest.fixture(scope="module")
-def reset(env):
-    return jax.jit(env.reset)
+def reset(door_reset):
+    return door_reset
 
 
 def _forward(env, data):

@@ -18,19 +18,28 @@ are no longer mirror images).
 * ``--out`` (.rrd, `symmrl.view_rrd`): every geom MuJoCo renders (`symmrl.view_scene`:
   planes such as the floor and slope's incline, the robots, door, ball), the twin
   shifted by ``--twin-offset`` (along x, or y on slope's terrain, which varies along
-  x); the task's command arrows from the base (``command_arrows(info)``: dribble's
-  commanded ball velocity, stand_turn's and slope's heading); reward, done and the
-  mirror error as time series.
+  x, and beside door's); the task's command arrows from the base
+  (``command_arrows(info)``: dribble's commanded ball velocity, stand_turn's and
+  slope's heading); reward, done, the task's traces and the mirror error as time
+  series.
 * ``--mp4`` (`symmrl.view_video`): MuJoCo's offscreen renderer, the env's and the twin's
   panels side by side, the twin's seen by the mirror-image camera.
 * ``--plot`` (`symmrl.view_plot`): the task's ``trace(qpos)`` series against time (door:
   hinge angle and base x) and a top view of the base's and the task's ``paths(qpos)``
   (dribble: the ball), the twin's mirrored back onto the env's.
 
-For door the env (side=right, the default) pushes a right door and its twin the mirror
-image, a left door: ``--twin-offset 3 --plot door.png`` draws the two apart and plots
-the hinge angle and base x of both against time (``--twin-policy``: the policy drives
-the left door itself).
+A task with two mirror-image sides (``mirror_task``: door) rolls its twin out in an
+env of the other side's config (`view_rollout.SidePair`): door's right-door env (the
+default side) and a left-door env (``side=left``), started from ``mirror_state`` of the
+right-door reset, named ``right`` and ``left`` in the drawings, the left scene drawn
+2.5 m to the side (−y). With ``--twin-policy`` the policy drives the left door on its
+own observation, a real left-door episode (equal to the mirrored right one only for an
+equivariant policy):
+
+  python -m symmrl.view --run RUN_DIR --twin-policy --out door.rrd --plot door.png
+
+``--plot`` then draws the hinge angle and base x of both sides against time with the
+success rule's thresholds (the task's ``trace_marks``).
 
 Noise and domain randomization are off unless ``--randomize``.
 """
@@ -42,7 +51,6 @@ import sys
 from typing import Any, Literal
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import tyro
 
@@ -50,11 +58,12 @@ from symmrl import cli, compile_cache
 from symmrl._extras import require
 from symmrl.config import merge_overrides
 from symmrl.view_plot import paths, traces, write_plot
+from symmrl.view_rollout import SidePair, make_actions, recording, rollout, scene_of, start
 from symmrl.view_rrd import write_rrd
 from symmrl.view_scene import Recording, geom_poses, undrawn
 
-__all__ = ["Recording", "ViewCLI", "geom_poses", "main", "paths", "record", "scene_of",
-           "traces", "twin_shift", "write_plot", "write_rrd"]
+__all__ = ["Recording", "ViewCLI", "geom_poses", "main", "make_envs", "paths", "record",
+           "scene_of", "traces", "twin_shift", "write_plot", "write_rrd"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,16 +89,19 @@ class ViewCLI:
     """Task overrides KEY=VALUE (values read as YAML; on top of the run's own), e.g.
     ``--env eval_level=5`` puts slope's envs on its steepest incline."""
     twin: bool = True
-    """Also roll out the mirror-image twin."""
-    twin_offset: float = 1.0
-    """Offset (m) of the twin drawn in the .rrd, so the two do not overlap."""
+    """Also roll out the mirror-image twin (door: the left-door env beside the right)."""
+    twin_offset: float | None = None
+    """Offset (m) of the twin drawn in the .rrd, so the two do not overlap (default: the
+    task's, door's 2.5 m, else 1 m)."""
     twin_axis: Literal["auto", "x", "y"] = "auto"
-    """Axis of --twin-offset; auto: y on terrain that varies along x (slope, where an x
+    """Axis of --twin-offset; auto: the task's (door: −y, beside the env's door, as the
+    robot walks through along x), y on terrain that varies along x (slope, where an x
     offset would lift the twin's incline off the env's), else x."""
     twin_policy: bool = False
     """With --run: the twin acts with the policy on its own observation instead of
     getting ρ_a(a). The mirror error then also measures the policy's equivariance in
-    closed loop: it stays at rounding for eqic and grows for ppo/aug."""
+    closed loop: it stays at rounding for eqic and grows for ppo/aug. Door: the policy
+    drives the left door itself."""
     out: str = "rollout.rrd"
     """Output .rrd file ('' = none, e.g. with --mp4 alone; then rerun is not needed)."""
     mp4: str | None = None
@@ -106,9 +118,10 @@ class ViewCLI:
     the scene's extent: 1.2 m for stand_turn, 1.5 dribble, 3.75 door, 4.5 slope)."""
     plot: str | None = None
     """Also write a PNG: the task's traces against time for the env and its twin
-    (door: hinge angle and base x; the task's ``trace(qpos)``, else the base height)
-    and a top view of the base's and the task's paths (dribble: the ball's), the twin's
-    mirrored back; needs the plot extra."""
+    (door: hinge angle and base x of the right and left sides, with the success
+    thresholds; the task's ``trace(qpos)``, else the base height) and a top view of
+    the base's and the task's paths (dribble: the ball's), the twin's mirrored back;
+    needs the plot extra."""
     compile_cache: str = compile_cache.DEFAULT
     """JAX persistent compilation cache directory ('' = off)."""
 
@@ -129,33 +142,47 @@ class ViewCLI:
 
 
 def twin_shift(pure: Any, args: ViewCLI) -> np.ndarray:
-    """``[3]`` the offset (m) the twin is drawn with in the .rrd (`ViewCLI.twin_axis`)."""
+    """``[3]`` the offset (m) the twin is drawn with in the .rrd: ``--twin-offset`` m
+    (default: the norm of the task's ``view_twin_shift`` if it has one, door's 2.5 m,
+    else 1 m) along ``--twin-axis`` (auto: the direction of ``view_twin_shift``, door's
+    −y; y on terrain that varies along x, slope's; else x)."""
+    hook = getattr(pure, "view_twin_shift", None)
+    hook = None if hook is None else np.asarray(hook, np.float64)
+    size = args.twin_offset
+    if size is None:
+        size = float(np.linalg.norm(hook)) if hook is not None else 1.0
+    if args.twin_axis == "auto" and hook is not None:
+        return hook / np.linalg.norm(hook) * size
     axis = args.twin_axis
     if axis == "auto":
         axis = "y" if getattr(pure, "flat_terrain", True) is False else "x"
     out = np.zeros(3)
-    out["xy".index(axis)] = args.twin_offset
+    out["xy".index(axis)] = size
     return out
 
 
-def scene_of(pure: Any, info: dict) -> tuple[tuple, dict]:
-    """What an env's ``info`` adds to the drawing: ``((geom_pos [G, 3], geom_quat [G, 4])
-    of its own model, or () without ``pure.model``; {name: [3]} of the task's
-    ``command_arrows``, or {})``."""
-    geoms = ()
-    if hasattr(pure, "model"):
-        m = pure.model(info)
-        geoms = (jnp.asarray(m.geom_pos), jnp.asarray(m.geom_quat))
-    arrows = pure.command_arrows(info) if hasattr(pure, "command_arrows") else {}
-    return geoms, arrows
+def make_envs(task: str, overrides: dict, args: ViewCLI) -> tuple[Any, tuple[str, str]]:
+    """``(env, names)``: a batch of 2 (1 without the twin), or for a task with two
+    mirror-image sides (``mirror_task``, door) a `SidePair` of this side's env and the
+    other side's; the names of the env and the twin in the drawings."""
+    from symmrl.envs import make
+    from symmrl.envs.wrappers import wrap
+
+    pure = make(task, randomize=args.randomize, **overrides)
+    if not hasattr(pure, "mj_model"):
+        raise ValueError(f"task {task!r} has no MuJoCo model to draw (view needs an MJX task)")
+    sides = pure.mirror_task() if args.twin and hasattr(pure, "mirror_task") else None
+    if sides is None:
+        return wrap(pure, 2 if args.twin else 1), ("env", "twin")
+    names, other = sides
+    twin = make(task, randomize=args.randomize, **merge_overrides(overrides, other))
+    return SidePair(wrap(pure, 1), wrap(twin, 1)), names
 
 
 def record(args: ViewCLI) -> tuple[Any, Recording]:
-    """Runs the rollout (jitted scan); returns ``(pure env, Recording)``."""
-    from symmrl.envs import make
-
-    policy = tree = None
-    task, overrides = args.task, {}
+    """Runs the rollout (`view_rollout.rollout`, a jitted scan); returns ``(pure env,
+    Recording)``."""
+    policy_fn, task, overrides = None, args.task, {}
     if args.run is not None:
         from symmrl.ppo.policy_io import load
 
@@ -163,53 +190,20 @@ def record(args: ViewCLI) -> tuple[Any, Recording]:
         task, overrides = policy.task, policy.env_overrides
         tree = policy.seed_params(args.seed_index)
     overrides = merge_overrides(overrides, cli.parse_overrides(args.env))
-    n = 2 if args.twin else 1
-    env = make(task, num_envs=n, randomize=args.randomize, **overrides)
-    pure = env.unwrapped
-    if not hasattr(pure, "mj_model"):
-        raise ValueError(f"task {task!r} has no MuJoCo model to draw (view needs an MJX task)")
-    sym = env.symmetry
-    if policy is not None:
+    env, names = make_envs(task, overrides, args)
+    if args.run is not None:
         act = policy.apply_fn(env.symmetry)
-        first = lambda s, k: act(tree, s.obs[:1])[0]
-    elif args.actions == "zero":
-        first = lambda s, k: jnp.zeros((1, env.action_size))
-    else:
-        first = lambda s, k: 0.5 * jax.random.normal(k, (1, env.action_size))
-
-    def actions(s, k):  # [n, A]: the env's action and, for the twin, its mirror image
-        if args.twin_policy:  # each acts with the policy on its own observation
-            return act(tree, s.obs)[0]
-        a = first(s, k)
-        return jnp.concatenate([a, sym.action(a)]) if args.twin else a
+        policy_fn = lambda obs: act(tree, obs)[0]
+    actions = make_actions(env.symmetry, env.action_size, policy_fn, args.actions, args.twin,
+                           args.twin_policy)
 
     def go(key):
         k_reset, k_act = jax.random.split(key)
-        s = env.reset(k_reset)
-        if args.twin:
-            m = env.mirror_state(s)
-            s = jax.tree.map(lambda x, y: x.at[1].set(y[0]), s, m)
+        s = start(env, k_reset, args.twin)
+        return rollout(env, s, actions, jax.random.split(k_act, args.steps), args.twin)
 
-        def step(s, k):
-            s = env.step(s, actions(s, k))
-            err = (jnp.max(jnp.abs(s.obs[1] - sym.obs(s.obs[0]))) if args.twin
-                   else jnp.zeros(()))
-            done = jnp.maximum(s.terminated, s.truncated)
-            return s, (s.data.qpos, s.reward, done, err, s.data.mocap_pos, s.data.mocap_quat,
-                       jax.vmap(lambda i: scene_of(pure, i))(s.info))
-
-        _, out = jax.lax.scan(step, s, jax.random.split(k_act, args.steps))
-        return out
-
-    qpos, reward, done, err, mpos, mquat, (geoms, arrows) = jax.device_get(
-        jax.jit(go)(jax.random.PRNGKey(args.seed)))
-    mocap = pure.mj_model.nmocap > 0
-    rec = Recording(np.asarray(qpos), np.asarray(reward), np.asarray(done),
-                    np.asarray(err), float(getattr(pure, "dt", 0.02)),
-                    np.asarray(mpos) if mocap else None, np.asarray(mquat) if mocap else None,
-                    *(np.asarray(g) for g in geoms or (None, None)),
-                    arrows={k: np.asarray(v) for k, v in arrows.items()})
-    return pure, rec
+    out = jax.jit(go)(jax.random.PRNGKey(args.seed))
+    return env.unwrapped, recording(env.unwrapped, out, names)
 
 
 def _record(argv):
@@ -252,7 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         return code
     args, backend, pure, rec = out
     if args.out:
-        write_rrd(pure.mj_model, rec, args.out, twin_shift(pure, args))
+        write_rrd(pure.mj_model, rec, args.out, twin_shift(pure, args),
+                  traces=traces(pure, rec) if hasattr(pure, "trace") else None)
         if skipped := undrawn(pure.mj_model):
             print(f"not drawn in the .rrd (the video shows them): {skipped}")
     if args.mp4:

@@ -1,13 +1,19 @@
 """The Rerun recording (.rrd) of `symmrl.view`: geoms, command arrows and time series.
 
-Entities: ``world/<env|twin>/<shape>`` (`symmrl.view_scene.SHAPES`: planes, boxes,
-spheres, capsules, cylinders, ellipsoids; the twin shifted by the offset),
-``world/<env|twin>/arrows`` (the task's command arrows from the base),
-``reward/<env|twin>``, ``done/<env|twin>`` and ``mirror_error``, on the ``step`` and
-``time`` timelines. A plane is drawn as a thin solid box whose top face is the plane.
+Entities, ``<who>`` the recording's names (``env`` and ``twin``; door: ``right`` and
+``left``): ``world/<who>/<shape>`` (`symmrl.view_scene.SHAPES`: planes, boxes, spheres,
+capsules, cylinders, ellipsoids; the twin shifted by the offset), ``world/<who>/arrows``
+(the task's command arrows from the base), ``reward/<who>``, ``done/<who>``,
+``trace/<series>/<who>`` (the task's traces, door's hinge angle and base x, if given)
+and ``mirror_error``, on the ``step`` and ``time`` timelines. Both scenes are entity
+trees of one 3D view, the twin's shifted beside the env's: one camera shows both, and
+either tree can be hidden or selected in the viewer. A plane is drawn as a thin solid
+box whose top face is the plane.
 """
 
 from __future__ import annotations
+
+import re
 
 import mujoco
 import numpy as np
@@ -22,7 +28,7 @@ from symmrl.view_scene import (
     root_qpos,
 )
 
-__all__ = ["arrow_archetype", "geom_archetypes", "plane_boxes", "write_rrd"]
+__all__ = ["arrow_archetype", "geom_archetypes", "plane_boxes", "series_path", "write_rrd"]
 
 PLANE_THICKNESS = 0.002
 """m: the thin box a plane is drawn as (below the plane)."""
@@ -100,17 +106,24 @@ def arrow_archetype(origin: np.ndarray, vectors: dict[str, np.ndarray]):
                        colors=colors, radii=0.01)
 
 
+def series_path(name: str) -> str:
+    """The entity path part of a trace name: ``"hinge angle, rad"`` → ``hinge_angle_rad``."""
+    return re.sub(r"[^0-9A-Za-z]+", "_", name).strip("_")
+
+
 def write_rrd(model: mujoco.MjModel, rec: Recording, path: str,
-              twin_offset: np.ndarray | float = 1.0, progress: bool = True) -> None:
+              twin_offset: np.ndarray | float = 1.0, progress: bool = True,
+              traces: dict[str, np.ndarray] | None = None) -> None:
     """Writes the recording to ``path`` (the entities of the module docstring); the twin
-    is drawn shifted by ``twin_offset`` (``[3]`` m, or a float: along x)."""
+    is drawn shifted by ``twin_offset`` (``[3]`` m, or a float: along x); ``traces``
+    ``{name: [T, E]}`` (`view_plot.traces`) are logged as time series."""
     from tqdm import tqdm
 
     rr = _rerun()
     stream = rr.RecordingStream("symmrl_view")
     stream.save(path)
     T, E = rec.reward.shape
-    names = ["env", "twin"][:E]
+    names, traces = list(rec.names[:E]), traces or {}
     offset = (np.array([twin_offset, 0.0, 0.0]) if np.ndim(twin_offset) == 0
               else np.asarray(twin_offset, np.float64))
     stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -121,7 +134,7 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str,
         stream.set_time("time", duration=t * rec.dt)
         for e, who in enumerate(names):
             d = pose(t, e)
-            shift = offset if who == "twin" else np.zeros(3)
+            shift = offset if e == 1 else np.zeros(3)
             pos, mats = d.geom_xpos + shift, d.geom_xmat.reshape(-1, 3, 3)
             archs = geom_archetypes(pose.model, groups, pos, mats, colors, reach)
             for shape, arch in archs.items():
@@ -132,6 +145,8 @@ def write_rrd(model: mujoco.MjModel, rec: Recording, path: str,
                            arrow_archetype(rec.qpos[t, e, root] + shift, vectors))
             stream.log(f"reward/{who}", rr.Scalars(float(rec.reward[t, e])))
             stream.log(f"done/{who}", rr.Scalars(float(rec.done[t, e])))
+            for name, v in traces.items():
+                stream.log(f"trace/{series_path(name)}/{who}", rr.Scalars(float(v[t, e])))
         if E == 2:
             stream.log("mirror_error", rr.Scalars(float(rec.mirror_error[t])))
     stream.flush()

@@ -66,6 +66,9 @@ class Recording:
         model (slope's incline differs per env), or None: the model's.
       arrows: ``{name: [T, E, 3]}`` world-frame vectors drawn from the base, the task's
         ``command_arrows(info)`` (dribble's velocity command, stand_turn's heading).
+      names: the E envs' names in the drawings (``world/<name>/...`` in the .rrd, the
+        plot's legend): ``("env", "twin")``, or the sides of a task with two (door:
+        ``("right", "left")``).
     """
 
     qpos: np.ndarray
@@ -78,6 +81,7 @@ class Recording:
     geom_pos: np.ndarray | None = None
     geom_quat: np.ndarray | None = None
     arrows: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    names: tuple[str, ...] = ("env", "twin")
 
     def first_episode(self) -> int:
         """Steps recorded before the env's first episode end (at least 1). The end step

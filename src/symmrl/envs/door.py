@@ -35,7 +35,8 @@ from symmrl.envs.registry import TaskSpec
 from symmrl.envs.robots.cyberdog2 import CYBERDOG2
 from symmrl.symmetry import polar_vector, swap_pair
 
-__all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "TASK", "Door", "DoorConfig", "DoorRewards",
+__all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "SUCCESS_ANGLE", "SUCCESS_ANGLE_WITH_X",
+           "SUCCESS_STEPS", "SUCCESS_X", "TASK", "Door", "DoorConfig", "DoorRewards",
            "make_env", "success"]
 
 TASK_INFO = InfoSpec((
@@ -63,11 +64,23 @@ _N_TASK_U = 1 + 2 + 1 + 4 + 1 + 3
 roll/pitch/yaw (the obs noise comes after them)."""
 
 
+SUCCESS_STEPS = 150
+"""Success needs t > this many policy steps (3 s)."""
+SUCCESS_X = 2.0
+"""m: success by walking through needs x − x0 above this and the angle above
+`SUCCESS_ANGLE_WITH_X`."""
+SUCCESS_ANGLE_WITH_X = math.pi / 3
+"""rad: the hinge angle that, with x − x0 > `SUCCESS_X`, is a success."""
+SUCCESS_ANGLE = math.pi / 2 - 0.1
+"""rad: the hinge angle that alone is a success (the door pushed wide open)."""
+
+
 def success(t: jax.Array, x: jax.Array, angle: jax.Array) -> jax.Array:
     """The reference's success rule (``collect_test_stats``), applied at an episode's
     end: t > 150 steps and ((x − x0 > 2 m and hinge angle > π/3) or angle > π/2 − 0.1);
     x is the base x relative to the env origin (the start)."""
-    return (t > 150) & (((x > 2.0) & (angle > math.pi / 3)) | (angle > math.pi / 2 - 0.1))
+    return (t > SUCCESS_STEPS) & (((x > SUCCESS_X) & (angle > SUCCESS_ANGLE_WITH_X))
+                                  | (angle > SUCCESS_ANGLE))
 
 
 def r_feet_clearance_door(rear_z: jax.Array, phase: jax.Array, t: jax.Array) -> jax.Array:
@@ -252,10 +265,37 @@ class Door(lg.LeggedEnv):
         new_sh = {**sh, "cl": jnp.broadcast_to(cl, done.shape)}
         return state.replace(info={**state.info, "shared": new_sh})
 
+    # ------------------------------------------------------------------ view hooks
+    view_twin_shift = (0.0, -2.5, 0.0)
+    """m: where `symmrl.view` draws the twin's (the other side's) scene by default:
+    beside the env's along y, clear of its door (a scene spans |y| < 0.8 m), since the
+    robot walks through its door along x."""
+
     def trace(self, qpos) -> dict[str, jax.Array]:
-        """Series to plot from ``qpos [..., nq]`` (`symmrl.view --plot`)."""
+        """Series to plot from ``qpos [..., nq]`` (`symmrl.view --plot`): the hinge angle
+        and the base x relative to the start (the robot starts at the origin facing +x,
+        the door across its path at x ≈ 0.4–0.6 on either side: the x of the success
+        rule, the same axis for both sides, which the mirror y → −y leaves alone)."""
         return {"hinge angle, rad": qpos[..., self.door.hinge_qadr],
                 "base x, m": qpos[..., 0]}
+
+    def trace_marks(self) -> dict[str, tuple[tuple[float, str], ...]]:
+        """The success rule's thresholds (`success`), drawn as lines on the `trace`
+        panels: ``{series name: ((value, label), ...)}``; ``"time, s"``: a time."""
+        return {
+            "hinge angle, rad": ((SUCCESS_ANGLE_WITH_X, "π/3: success if also x > 2 m"),
+                                 (SUCCESS_ANGLE, "π/2 − 0.1: success")),
+            "base x, m": ((SUCCESS_X, "2 m: success if also angle > π/3"),),
+            "time, s": ((SUCCESS_STEPS * self.dt, "success needs t > 150 steps"),),
+        }
+
+    def mirror_task(self) -> tuple[tuple[str, str], dict] | None:
+        """``((this side's name, the other's), task overrides of the other side)``: the
+        mirror image of a right-door env is a left-door env (`mirror_state`); `symmrl.view`
+        rolls the twin out in an env of these overrides, so that its episodes after a
+        reset are other-side episodes too. None for ``side=both``."""
+        other = {"right": "left", "left": "right"}.get(self.config.side)
+        return None if other is None else ((self.config.side, other), {"side": other})
 
     # ------------------------------------------------------------------ mirror
     def mirror_state(self, state: State) -> State:
