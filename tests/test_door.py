@@ -354,6 +354,16 @@ def test_a_door_pushed_by_a_scripted_force_opens_and_succeeds(env, reset, step):
     assert abs(float(without.data.qpos[19]) - angles[0]) < 0.05
 
 
+def test_upright_metric_flags_the_rear_stand(env, reset, step):
+    """``eval/upright`` (what the screen's "rose at" reads): 0 sitting at reset, 1 with
+    the body x-axis near vertical on the rear feet (golden_record's standing pose)."""
+    s = reset(jax.random.PRNGKey(5))
+    assert float(s.metrics["eval/upright"]) == 0.0
+    assert float(step(s, jnp.zeros(12)).metrics["eval/upright"]) == 0.0
+    up = step(golden_record._standing(s), jnp.zeros(12))
+    assert float(up.metrics["eval/upright"]) == 1.0
+
+
 # --------------------------------------------------------------------------- slow
 
 

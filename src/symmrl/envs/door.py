@@ -56,6 +56,9 @@ TASK_INFO = InfoSpec((
 EVAL_KEYS = ("eval/success", "eval/door_angle", "eval/base_x")
 """Per-step increments of the success flag, the hinge angle and the base x: an
 episode's sum of each is its value at the episode's last step."""
+UPRIGHT_KEY = "eval/upright"
+"""Per-step flag: risen onto the rear legs (upright cosine > 0.9, as stand_turn's); its
+rollout mean in metrics.csv (``env/eval/upright``) tells when training first rose."""
 _TERM_KEYS = ("term/contact", "term/joint_limit", "term/stand_air", "term/abrupt",
               "term/hand_down")
 """Per-step flags of each termination cause (several may hold at once)."""
@@ -178,7 +181,7 @@ class Door(lg.LeggedEnv):
             "door_corner": corner, "door_normal": normal, **self.stand.reset_info(data),
             "end": jnp.zeros(3),
         })
-        return self.first_state(data, info, u_noise, (*EVAL_KEYS, *_TERM_KEYS))
+        return self.first_state(data, info, u_noise, (*EVAL_KEYS, UPRIGHT_KEY, *_TERM_KEYS))
 
     def carry_over(self, old: State, new: State) -> State:
         """Also recomputes the critic extras from the carried robot and door DR (the
@@ -211,6 +214,8 @@ class Door(lg.LeggedEnv):
         angle, x = sim.data.qpos[self.door.hinge_qadr], sim.data.qpos[0]
         end = jnp.stack([success(t, x, angle).astype(angle.dtype), angle, x])
         metrics.update({name: end[i] - info["end"][i] for i, name in enumerate(EVAL_KEYS)})
+        metrics[UPRIGHT_KEY] = (lg.upright_cos(k.quat, self.config.upright_vec)
+                                > 0.9).astype(angle.dtype)
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
         nxt = {**nxt, "end": end}
         return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
