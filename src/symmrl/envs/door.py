@@ -208,14 +208,14 @@ class Door(lg.LeggedEnv):
         hf = self.terrain_height(info, k.feet[:, :2])  # the flat floor: 0
         causes = self._terminations(t, sim, k, hf)
         terminated = jnp.any(jnp.stack(list(causes.values())))
-        terms = self._reward_terms(info, nxt, sim, k, hf)
+        c = lg.upright_cos(k.quat, self.config.upright_vec)
+        terms = self._reward_terms(info, nxt, c, sim, k, hf)
         reward = jnp.maximum(sum(terms.values()), 0.0)
         metrics = {f"reward/{name}": v for name, v in terms.items()}
         angle, x = sim.data.qpos[self.door.hinge_qadr], sim.data.qpos[0]
         end = jnp.stack([success(t, x, angle).astype(angle.dtype), angle, x])
         metrics.update({name: end[i] - info["end"][i] for i, name in enumerate(EVAL_KEYS)})
-        metrics[UPRIGHT_KEY] = (lg.upright_cos(k.quat, self.config.upright_vec)
-                                > 0.9).astype(angle.dtype)
+        metrics[UPRIGHT_KEY] = (c > 0.9).astype(angle.dtype)
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
         nxt = {**nxt, "end": end}
         return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
@@ -239,15 +239,14 @@ class Door(lg.LeggedEnv):
                 "hand_down": (t > self.config.before_move_forward_steps)
                 & jnp.any(k.feet[:2, 2] < self.config.hand_down_height)}
 
-    def _reward_terms(self, prev, nxt, sim: lg.Simulated, k: lg.Kinematics,
+    def _reward_terms(self, prev, nxt, c, sim: lg.Simulated, k: lg.Kinematics,
                       hf: jax.Array) -> dict[str, jax.Array]:
         """Every reward term × its curriculum scale × dt (`rewards.scale_terms`), from the
-        previous info and the step's new info entries: the shared terms
+        previous info, the step's new info entries and the upright cosine ``c``: the shared terms
         (`RearStand.reward_terms`; lift_up_linear of the absolute base height) and the
         door's feet clearance, forward motion and posture terms."""
         cfg = self.config
         t, z = nxt["t"], sim.data.qpos[2]
-        c = lg.upright_cos(k.quat, cfg.upright_vec)
         body_x = lg.quat_rotate(k.quat, jnp.array([1.0, 0.0, 0.0]))
         raw = {
             **self.stand.reward_terms(prev, nxt, sim, k, hf, c, z),

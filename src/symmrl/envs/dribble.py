@@ -180,7 +180,7 @@ class Dribble(lg.LeggedEnv):
         f = info["ball"]["mass"]
         floor = np.zeros(m.geom_friction.shape, bool)
         floor[self.ids.floor, 0] = True
-        mu_ball = lg.physx_friction(BALL_FRICTION, info["ball_tile"]["friction"])
+        mu_ball = self.ball_friction(info)
         params = {
             "body_mass": m.body_mass.at[self.ball_body].set(BALL_MASS * f),
             "body_inertia": m.body_inertia.at[self.ball_body].set(
@@ -191,8 +191,14 @@ class Dribble(lg.LeggedEnv):
             "pair_friction": m.pair_friction.at[self.ball_pair, 0:2].set(mu_ball),
         }
         if self.config.restitution:
-            params["pair_solref"] = m.pair_solref.at[self.ball_pair].set(self.ball_solref(info))
+            params["pair_solref"] = m.pair_solref.at[self.ball_pair].set(
+                self.ball_solref(info, mu_ball))
         return with_params(m, params)
+
+    def ball_friction(self, info: dict) -> jax.Array:
+        """The ball-floor contact's friction: PhysX's average of the ball's and the tile's
+        under the ball."""
+        return lg.physx_friction(BALL_FRICTION, info["ball_tile"]["friction"])
 
     def ball_restitution(self, info: dict) -> jax.Array:
         """The ball-floor contact's coefficient of restitution: PhysX's average of the
@@ -200,10 +206,11 @@ class Dribble(lg.LeggedEnv):
         return bounce.physx_restitution(self.config.ball_restitution,
                                         info["ball_tile"]["restitution"])
 
-    def ball_solref(self, info: dict) -> jax.Array:
+    def ball_solref(self, info: dict, mu: jax.Array | None = None) -> jax.Array:
         """``[2]`` the ball-floor pair's solref for `ball_restitution` (the env's ball
-        mass and contact friction; `symmrl.envs.dribble_bounce.bounce_solref`)."""
-        mu = lg.physx_friction(BALL_FRICTION, info["ball_tile"]["friction"])
+        mass and the contact friction ``mu``, default `ball_friction`;
+        `symmrl.envs.dribble_bounce.bounce_solref`)."""
+        mu = self.ball_friction(info) if mu is None else mu
         return bounce.bounce_solref(self.ball_restitution(info),
                                     BALL_MASS * info["ball"]["mass"], mu, self.bounce)
 
