@@ -33,9 +33,12 @@ t0=$(date +%s)
 left() { echo $(( budget - ($(date +%s) - t0) )); }
 stages=" ${STAGES:-nets env env_matrix train_throughput train} "
 want() { [[ "$stages" == *" $1 "* ]]; }
-stage() {  # stage NAME CAP COMMAND...: run with timeout min(CAP, time left)
+stage() {  # stage NAME CAP COMMAND...: if STAGES wants NAME, `capped` it
+  want "$1" || return 0
+  capped "$@"
+}
+capped() {  # capped NAME CAP COMMAND...: run with timeout min(CAP, time left), into NAME.txt
   local name=$1 cap=$2; shift 2
-  want "$name" || return 0
   local t=$(left); [ "$t" -gt "$cap" ] && t=$cap
   [ "$t" -le 10 ] && { echo "skip $name: no time left"; return; }
   echo "== $name (cap ${t}s) $(date -u +%H:%M:%S)"
@@ -48,11 +51,8 @@ stage nets 90 env JAX_DEFAULT_MATMUL_PRECISION=highest python3 benchmarks/nets.p
 # on an H200 (session 9), so a cap of 200 s per run
 if want eval; then
   for r in ${EVAL_RUNS:-}; do
-    n=$(basename "$r"); t=$(left); [ "$t" -gt 200 ] && t=200
-    [ "$t" -le 10 ] && { echo "skip eval $n: no time left"; continue; }
-    echo "== eval $n (cap ${t}s) $(date -u +%H:%M:%S)"
-    timeout "$t" python3 -m symmrl.eval --run "$r" --out "$out/eval_paper_$n.json" 2>&1 \
-      | tee "$out/eval_$n.txt" | tail -n 25
+    capped "eval_$(basename "$r")" 200 python3 -m symmrl.eval --run "$r" \
+      --out "$out/eval_paper_$(basename "$r").json"
   done
 fi
 stage env 180 python3 benchmarks/env_throughput.py --num-envs 8192 4096 16384 --steps 50 --reps 2
