@@ -107,3 +107,26 @@ def test_pool_runs_of_the_same_label(tmp_path, capsys):
     out = tmp_path / "p.png"
     assert main([a, b, "--labels", "eqic", "eqic", "--pool", "--out", str(out)]) == 0
     assert os.path.getsize(out) > 1000
+
+
+def test_stacked_levels_one_panel_per_run(tmp_path, capsys):
+    d = tmp_path / "slope"
+    d.mkdir()
+    (d / "config.yaml").write_text(yaml.safe_dump({"variant": "eqic", "task": "slope",
+                                                   "seeds": 1}))
+    # level_1 is missing at step 200: the stack keeps the steps where both were logged
+    (d / "metrics.csv").write_text("update,env_steps,seed,env/terrain/level_0,env/terrain/"
+                                   "level_1\n0,100,0,0.75,0.25\n1,200,0,0.5,\n2,300,0,0.25,0.75\n")
+    steps, ys = plot.stacked_curves(str(d), ["env/terrain/level_0", "env/terrain/level_1"])
+    assert steps == [100.0, 300.0] and ys == [[0.75, 0.25], [0.25, 0.75]]
+    assert plot._short(["env/terrain/level_0", "env/terrain/level_1"]) == (
+        "env/terrain", ["level_0", "level_1"])
+    one, two = tmp_path / "one.png", tmp_path / "two.png"
+    args = ["--stack", "--metric", "env/terrain/level_0", "env/terrain/level_1"]
+    assert main([str(d), *args, "--out", str(one)]) == 0
+    assert main([str(d), str(d), "--labels", "a", "b", *args, "--out", str(two)]) == 0
+    assert _png_size(two)[0] == 2 * _png_size(one)[0]  # a panel per run
+    assert main([str(d), *args[:-1], "nope", "--out", str(one)]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([str(d), *args, "--pool", "--out", str(one)])

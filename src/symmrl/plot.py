@@ -16,6 +16,12 @@ seeds) at the steps that all of them reached, shaded min–max over the runs:
 
   python -m symmrl.plot runs/eqic_s13 runs/eqic_s14 runs/ppo --labels eqic eqic ppo --pool \
       --metric eval/left/heading_error --out headline.png
+
+With ``--stack``, each run gets its own panel and the metrics are drawn as stacked areas
+(their means over seeds), e.g. the share of slope envs on each terrain level:
+
+  python -m symmrl.plot runs/slope_eqic runs/slope_ppo --stack \
+      --metric env/terrain/level_{0,1,2,3,4,5} --out docs/slope_levels.png
 """
 
 from __future__ import annotations
@@ -72,6 +78,24 @@ def pool_curves(curves: Sequence[tuple[list[float], list[float], list[float], li
             [max(v) for v in vals])
 
 
+def stacked_curves(run_dir: str, metrics: Sequence[str]
+                   ) -> tuple[list[float], list[list[float]]]:
+    """``(steps, [mean of each metric])`` of one run at the steps where every metric was
+    logged (`read_curve`'s means over seeds), for a stacked-area plot."""
+    curves = [dict(zip(*read_curve(run_dir, m)[:2], strict=True)) for m in metrics]
+    steps = sorted(set.intersection(*(set(c) for c in curves)))
+    return steps, [[c[s] for s in steps] for c in curves]
+
+
+def _short(metrics: Sequence[str]) -> tuple[str, list[str]]:
+    """The metrics' common ``/``-prefix and what is left of each (the stack's legend)."""
+    parts = [m.split("/") for m in metrics]
+    k = 0
+    while all(len(q) > k + 1 for q in parts) and len({q[k] for q in parts}) == 1:
+        k += 1
+    return "/".join(parts[0][:k]), ["/".join(q[k:]) for q in parts]
+
+
 def label(run_dir: str) -> str:
     """The run's variant (and task) from its config, else the directory name."""
     try:
@@ -112,8 +136,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--pool", action="store_true",
                    help="draw runs of the same label as one line: mean over the runs at the "
                    "steps all of them reached, shaded min-max over the runs")
+    p.add_argument("--stack", action="store_true",
+                   help="one panel per run, its metrics drawn as stacked areas (mean over "
+                   "seeds), e.g. the env/terrain/level_k shares of a slope run")
     p.add_argument("--title", default="")
     args = p.parse_args(argv)
+    if args.stack and (args.pool or args.log):
+        p.error("--stack draws one panel per run: it takes neither --pool nor --log")
     if args.labels is not None and len(args.labels) != len(args.runs):
         p.error(f"--labels: got {len(args.labels)} labels for {len(args.runs)} runs")
     unknown = sorted(set(args.log) - set(args.metric))
@@ -133,6 +162,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if args.stack:
+        return _plot_stacked(plt, args.runs, names, args.metric, args.out, args.title)
     n = len(args.metric)
     cols = min(n, 2)
     rows = math.ceil(n / cols)
@@ -169,6 +200,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     fig.tight_layout()
     fig.savefig(args.out)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _plot_stacked(plt, runs: Sequence[str], names: Sequence[str], metrics: Sequence[str],
+                  out: str, title: str) -> int:
+    n = len(runs)
+    cols = min(n, 2)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
+                             squeeze=False)
+    prefix, legend = _short(metrics)
+    for ax, run, name in zip(axes.flat, runs, names, strict=False):
+        try:
+            steps, ys = stacked_curves(run, metrics)
+        except (OSError, KeyError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        ax.stackplot(steps, ys, labels=legend)
+        ax.set_title(name)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(prefix or "stacked")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize="small")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out)
+    print(f"wrote {out}")
     return 0
 
 
