@@ -165,10 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.stack:
         return _plot_stacked(plt, args.runs, names, args.metric, args.out, args.title)
     n = len(args.metric)
-    cols = min(n, 2)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
-                             squeeze=False)
+    fig, axes = _panels(plt, n)
     groups: list[tuple[str, list[str]]] = []  # (label, its runs), in first-seen order
     for run, name in zip(args.runs, names, strict=True):
         same = [g for g in groups if g[0] == name] if args.pool else []
@@ -194,22 +191,31 @@ def main(argv: Sequence[str] | None = None) -> int:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
         ax.legend()
+    return _save(fig, axes, n, args.title, args.out)
+
+
+def _panels(plt, n: int):
+    """``(figure, axes [rows, cols])`` of ``n`` panels, two per row."""
+    cols = min(n, 2)
+    rows = math.ceil(n / cols)
+    return plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120, squeeze=False)
+
+
+def _save(fig, axes, n: int, title: str, out: str) -> int:
+    """Hides the grid's unused panels (past the first ``n``), writes ``out``; returns 0."""
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    fig.suptitle(args.title)
+    fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(args.out)
-    print(f"wrote {args.out}")
+    fig.savefig(out)
+    print(f"wrote {out}")
     return 0
 
 
 def _plot_stacked(plt, runs: Sequence[str], names: Sequence[str], metrics: Sequence[str],
                   out: str, title: str) -> int:
     n = len(runs)
-    cols = min(n, 2)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 4.0 * rows), dpi=120,
-                             squeeze=False)
+    fig, axes = _panels(plt, n)
     prefix, legend = _short(metrics)
     for ax, run, name in zip(axes.flat, runs, names, strict=False):
         try:
@@ -223,13 +229,7 @@ def _plot_stacked(plt, runs: Sequence[str], names: Sequence[str], metrics: Seque
         ax.set_ylabel(prefix or "stacked")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize="small")
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(out)
-    print(f"wrote {out}")
-    return 0
+    return _save(fig, axes, n, title, out)
 
 
 if __name__ == "__main__":
