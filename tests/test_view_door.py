@@ -122,6 +122,10 @@ def test_marks_are_the_success_rule(door_env):
                                                      pytest.approx(math.pi / 2 - 0.1)]
     assert [v for v, _ in m["base x, m"]] == [2.0]
     assert [v for v, _ in m[view_plot.TIME]] == [pytest.approx(150 * door_env.dt)]
+    labels = [lab for lines in m.values() for _, lab in lines]
+    assert labels == ["1.047 rad: success if also x > 2 m", "1.471 rad: success",
+                      "2 m: success if also angle > 1.047 rad",
+                      "success needs t > 150 steps"]  # written from the constants
     (a_x, _), (a_alone, _) = m["hinge angle, rad"]
     (x_min, _), = m["base x, m"]
     t = jnp.array([151, 151, 151, 151, 150])  # just past (or at) each threshold

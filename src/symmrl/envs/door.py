@@ -286,11 +286,13 @@ class Door(lg.LeggedEnv):
     def trace_marks(self) -> dict[str, tuple[tuple[float, str], ...]]:
         """The success rule's thresholds (`success`), drawn as lines on the `trace`
         panels: ``{series name: ((value, label), ...)}``; ``"time, s"``: a time."""
+        a_x, a, x = SUCCESS_ANGLE_WITH_X, SUCCESS_ANGLE, SUCCESS_X
         return {
-            "hinge angle, rad": ((SUCCESS_ANGLE_WITH_X, "π/3: success if also x > 2 m"),
-                                 (SUCCESS_ANGLE, "π/2 − 0.1: success")),
-            "base x, m": ((SUCCESS_X, "2 m: success if also angle > π/3"),),
-            "time, s": ((SUCCESS_STEPS * self.dt, "success needs t > 150 steps"),),
+            "hinge angle, rad": ((a_x, f"{a_x:.3f} rad: success if also x > {x:g} m"),
+                                 (a, f"{a:.3f} rad: success")),
+            "base x, m": ((x, f"{x:g} m: success if also angle > {a_x:.3f} rad"),),
+            "time, s": ((SUCCESS_STEPS * self.dt,
+                         f"success needs t > {SUCCESS_STEPS} steps"),),
         }
 
     def mirror_task(self) -> tuple[tuple[str, str], dict] | None:
