@@ -24,6 +24,7 @@ runs=${RUNS:-/tmp/runs_screen}
 mkdir -p "$runs"
 pack() {
   tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
+  declare -F pack_jaxcache >/dev/null && pack_jaxcache  # device_setup.sh's
   [ "${PACK_CHECKPOINTS:-0}" = 1 ] || return 0
   for d in "${dirs[@]}"; do  # again only after a new checkpoint (it renames into the dir)
     f="$out/ckpt_$(basename "$d").tgz"
