@@ -17,6 +17,8 @@
 # compression, so keep `--keep-checkpoints 1` and check `ls -l $OUT`. EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
+# With device_setup.sh sourced, every packing also brings JAX's compilation cache back as
+# $OUT/jaxcache.tgz when it has new entries (device_setup.sh says how to carry it).
 set -u
 file=$1
 out=${OUT:-.}
