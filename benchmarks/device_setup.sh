@@ -31,23 +31,7 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 export PYTHONPATH=/tmp/site:$PWD/src
 export XLA_PYTHON_CLIENT_PREALLOCATE=false
-# JAX's compilation cache in the repo's git-ignored .jaxcache/: a fresh machine starts
-# bare, so carry [".whl/gpu", ".jaxcache"] and the compiles of the last session's
-# programs load instead (the same card kind and jax version hit; others miss and
-# compile). `pack_jaxcache` (gpu_screen.sh and gpu_session.sh call it) brings the cache
-# back as $OUT/jaxcache.tgz; unpack it here with `mkdir -p .jaxcache && tar xzf
-# /work/.device/.../jaxcache.tgz -C .jaxcache`.
-mkdir -p .jaxcache
-export JAX_COMPILATION_CACHE_DIR=$PWD/.jaxcache
-echo "jax cache: $(find .jaxcache -type f | wc -l) files carried in .jaxcache"
-pack_jaxcache() {  # again only when an entry is newer than the last packing
-  [ -n "${OUT:-}" ] && [ -d "$JAX_COMPILATION_CACHE_DIR" ] || return 0
-  [ -f "$OUT/jaxcache.tgz" ] && [ -z "$(find "$JAX_COMPILATION_CACHE_DIR" -type f \
-    -newer "$OUT/jaxcache.tgz" | head -n 1)" ] && return 0
-  tar czf "$OUT/jaxcache.tgz" -C "$JAX_COMPILATION_CACHE_DIR" . 2>/dev/null
-  echo "jax cache packed: $(find "$JAX_COMPILATION_CACHE_DIR" -type f | wc -l) files, $(du -h "$OUT/jaxcache.tgz" | cut -f1)"
-}
-export -f pack_jaxcache  # for the scripts run as `bash benchmarks/...`
+source "$(dirname "${BASH_SOURCE[0]}")/jaxcache.sh"  # JAX's compilation cache in .jaxcache/
 export PYTHONUNBUFFERED=1
 python3 - <<'PY'
 import importlib.metadata as m
