@@ -18,7 +18,7 @@
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
 # With device_setup.sh sourced, every packing also brings JAX's compilation cache back as
-# $OUT/jaxcache.tgz when it has new entries (device_setup.sh says how to carry it).
+# $OUT/jaxcache.tgz when it has new entries (benchmarks/jaxcache.sh says how to carry it).
 set -u
 file=$1
 out=${OUT:-.}
@@ -26,7 +26,7 @@ runs=${RUNS:-/tmp/runs_screen}
 mkdir -p "$runs"
 pack() {
   tar czf "$out/screen.tgz" --exclude=checkpoints -C "$(dirname "$runs")" "$(basename "$runs")"
-  declare -F pack_jaxcache >/dev/null && pack_jaxcache  # device_setup.sh's
+  declare -F pack_jaxcache >/dev/null && pack_jaxcache  # jaxcache.sh's, via device_setup.sh
   [ "${PACK_CHECKPOINTS:-0}" = 1 ] || return 0
   for d in "${dirs[@]}"; do  # again only after a new checkpoint (it renames into the dir)
     f="$out/ckpt_$(basename "$d").tgz"

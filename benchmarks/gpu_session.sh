@@ -121,5 +121,5 @@ if want train && [ "$per" -ge "${TRAIN_MIN:-60}" ]; then
 elif want train; then
   echo "skip training: ${per}s per variant left"
 fi
-declare -F pack_jaxcache >/dev/null && pack_jaxcache  # device_setup.sh's
+declare -F pack_jaxcache >/dev/null && pack_jaxcache  # jaxcache.sh's, via device_setup.sh
 echo "done in $(( $(date +%s) - t0 ))s"
