@@ -426,3 +426,17 @@ def test_trajectory_is_golden(slope, slope_reset, slope_step):
     got = golden_record.task(slope, slope_reset, slope_step)
     # bit-identical on this machine (max error 0); 1e-5 for another CPU's rounding (CI)
     golden_record.compare(got, "slope.npz", rtol=1e-5, atol=1e-5)
+
+
+def test_test_mode_is_the_references_noise_on_com_zero():
+    """slope's test mode is `test.py`'s: obs noise and DR on, the trunk COM offset 0;
+    stand_turn's own protocol turns the noise off and keeps the DR's COM draw."""
+    key = jax.random.PRNGKey(3)
+    test, train = E.make("slope", eval_level=5), E.make("slope")
+    assert test._noise and train._noise
+    com_test = np.asarray(test.reset(key).info["dr"]["com"])
+    com_train = np.asarray(train.reset(key).info["dr"]["com"])
+    assert np.all(com_test == 0) and np.abs(com_train).max() > 0
+    st = E.make("stand_turn", eval_turn=0.5 * np.pi)
+    assert not st._noise
+    assert np.abs(np.asarray(st.reset(key).info["dr"]["com"])).max() > 0

@@ -68,6 +68,7 @@ class Slope(StandTurn):
     task_uniforms = 3
     flat_terrain = False
     extra_metrics = LEVEL_KEYS + EVAL_KEYS
+    reference_test_mode = True
 
     def __init__(self, config: SlopeConfig = SlopeConfig(), *, randomize: bool = True):
         super().__init__(config, randomize=randomize)

@@ -4,7 +4,8 @@ between mirrored starts (SymmLoco ``legged_gym/scripts/test.py`` and
 
 The policy acts deterministically in the test mode ``eval_level = level`` (every env on
 that level, half of them on flat columns as in the reference; vx = ``vx``, heading =
-the initial one; no y jitter, pushes, obs noise or curricula). The ``mirrored``
+the initial one; no y jitter, pushes or curricula; the trunk COM offset 0 while the
+other DR and the obs noise stay on, as the reference's ``test.py``). The ``mirrored``
 condition starts at gait phase 0.5, the mirror image of ``original``'s 0 (the clock's
 mirror is a half-period shift, docs/deviations.md §26), so the two start distributions
 are mirror images and their RSI measures the policy. Per complete episode:

@@ -80,6 +80,10 @@ class StandTurn(lg.LeggedEnv):
     """The robot's scene (``scene_<name>.xml``)."""
     task_uniforms = 0
     """Extra U(0, 1) draws of `reset` for `_reset_task` (a subclass's; none here)."""
+    reference_test_mode = False
+    """Whether the test mode follows the reference's ``test.py`` (obs noise and DR on, the
+    trunk COM offset 0), as slope's does; stand_turn's own protocol (the reference has
+    no test code for it) turns the obs noise off instead."""
 
     def __init__(self, config: StandTurnConfig = StandTurnConfig(), *, randomize: bool = True):
         super().__init__(CYBERDOG2, self.scene, config, randomize=randomize)
@@ -87,7 +91,7 @@ class StandTurn(lg.LeggedEnv):
         self.stand = rs.RearStand(self, CONTACT_BODIES, TERMINATE_BODIES, ALLOWED_INITIAL)
         self._test = self.test_mode
         self._resample = not self._test  # commands resampled every resample_steps
-        self._noise = randomize and not self._test
+        self._noise = randomize and (self.reference_test_mode or not self._test)
         self._push = self._push and not self._test
         self._curriculum = config.curriculum and not self._test
 
@@ -135,6 +139,8 @@ class StandTurn(lg.LeggedEnv):
         n = self.reset_uniforms + 3 + FRAME_SPEC.size + self.task_uniforms
         data, legged, rest = self.reset_state(k_dr, jax.random.uniform(k_u, (n,)),
                                               CYBERDOG2.pose("sit"), cfg.base_z)
+        if self._test and self.reference_test_mode:  # test.py: no COM displacement
+            legged["dr"] = {**legged["dr"], "com": jnp.zeros_like(legged["dr"]["com"])}
         u_cmd, u_noise, u_task = jnp.split(rest, [3, 3 + FRAME_SPEC.size])
         data, task_info = self._reset_task(data, u_task)
         shared = {"step": jnp.zeros((), jnp.int32),
