@@ -1,12 +1,15 @@
-# Door pushing, reference hyperparameters (SymmLoco c2_pushdoor_config.py, CyberPushDoorCfgPPO*:
-# lr 2.5e-4, [256, 256, 256] ELU, 20000 iterations; docs/deviations.md, PPO).
-# One side (the reference's default, right); the paper's "2 sides": --env side=both.
+# Door pushing, symmrl's recipe (as configs/stand_turn.yaml): the reference's rsl_rl PPO
+# hyperparameters (SymmLoco c2_pushdoor_config.py, CyberPushDoorCfgPPO*: lr 2.5e-4,
+# [256, 256, 256] ELU) with a smaller initial action std (0.5; the reference: 1.0,
+# docs/deviations.md §33) and 300M steps instead of 3.9B. door_reference.yaml is the
+# reference. One side (the reference's default, right); the paper's "2 sides":
+# --env side=both.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: door
-total_steps: 3932160000    # 20000 iterations x 8192 envs x 24 steps
+total_steps: 300000000     # the reference: 3932160000 (20000 iterations x 8192 envs x 24 steps)
 seed: 13
 updates_per_call: 10
-checkpoint_every: 500
+checkpoint_every: 100      # every 19.7M steps
 ppo:
   num_envs: 8192
   num_steps: 24
@@ -28,6 +31,6 @@ ppo:
   actor_hidden: [256, 256, 256]
   critic_hidden: [256, 256, 256]
   activation: elu
-  init_std: 1.0
+  init_std: 0.5             # the reference: 1.0 (docs/deviations.md §33)
 env:
   side: right               # right | left | both (each episode draws its side)

@@ -1,10 +1,13 @@
-# Slope walking, reference hyperparameters (SymmLoco cyber2_walk_slope config; docs/deviations.md, PPO, and the slope section).
+# Slope walking, symmrl's recipe (as configs/stand_turn.yaml): the reference's rsl_rl PPO
+# hyperparameters (SymmLoco cyber2_walk_slope config: lr 6e-5, [512, 256, 128] ELU) with
+# a smaller initial action std (0.5; the reference: 1.0, docs/deviations.md §33) and 300M
+# steps instead of 5.9B. slope_reference.yaml is the reference.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: slope
-total_steps: 5898240000    # 30000 iterations x 8192 envs x 24 steps
+total_steps: 300000000     # the reference: 5898240000 (30000 iterations x 8192 envs x 24 steps)
 seed: 13
 updates_per_call: 10
-checkpoint_every: 500
+checkpoint_every: 100      # every 19.7M steps
 ppo:
   num_envs: 8192
   num_steps: 24
@@ -26,5 +29,5 @@ ppo:
   actor_hidden: [512, 256, 128]
   critic_hidden: [512, 256, 128]
   activation: elu
-  init_std: 1.0
+  init_std: 0.5             # the reference: 1.0 (docs/deviations.md §33)
 env: {}

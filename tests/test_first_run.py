@@ -61,6 +61,16 @@ def test_gpu_defaults_are_the_tasks_preset(monkeypatch):
     assert cfg.total_steps == 1_000_000 and cfg.ppo.init_std == 0.5
     cfg, _, note = train._parse(["--config", "stand_turn_reference"])
     assert cfg.ppo.init_std == 1.0 and note is None
+    # door and slope take stand_turn's recipe; their _reference presets are the reference's
+    for task, ref_steps in (("door", 3_932_160_000), ("slope", 5_898_240_000)):
+        cfg, _, _ = train._parse(["--task", task, "--variant", "eqic"])
+        assert cfg.total_steps == 300_000_000 and cfg.ppo.init_std == 0.5
+        assert cfg.ppo.std_param == "log" and cfg.ppo.dual_clip == 3.0
+        cfg, _, _ = train._parse(["--config", f"{task}_reference"])
+        assert cfg.task == task and cfg.total_steps == ref_steps and cfg.ppo.init_std == 1.0
+        assert cfg.ppo.std_param == "raw" and cfg.ppo.weight_init == "torch"
+        assert not cfg.ppo.normalize_obs and cfg.ppo.dual_clip is None
+        assert cfg.ppo.aug_mode == "reference"
 
 
 def test_config_finds_a_preset_by_name_and_lists_them(capsys):
