@@ -314,6 +314,12 @@ def test_mirrored_rollouts_with_the_ball_stay_mirrored(env):
     # with the ball's drag (xfrc_applied): a checkpoint's integration state is all a step
     # reads of the physics (tests/physics_state.py)
     assert_steps_read_only_the_integration_state(step, s, jax.jit(env.reset)(kb), acts[5:8])
+    # actions are clipped at ±10 (the reference's clip_actions), not the layer's ±100
+    # (two steps: the 30 ms delay holds an action back for 6 substeps)
+    big, edge, inside = (step(step(s, jnp.full(12, v)), jnp.full(12, v))
+                         for v in (50.0, 10.0, 9.0))
+    np.testing.assert_array_equal(big.data.qpos, edge.data.qpos)
+    assert np.abs(np.asarray(edge.data.qpos) - np.asarray(inside.data.qpos)).max() > 1e-6
 
 
 @pytest.mark.slow

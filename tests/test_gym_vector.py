@@ -126,6 +126,8 @@ def test_bounded_action_spaces_follow_the_task_clip():
     assert (genv.single_action_space.low == -1.0).all()
     assert genv.action_space.shape == (2, 2) and genv.action_space.is_bounded()
     assert LeggedEnv.action_limit == StandTurn.action_limit == ACTION_CLIP == 100.0
+    from symmrl.envs.dribble import Dribble
+    assert Dribble.action_limit == 10.0  # train_dribbling.py: clip_actions = 10
 
 
 def test_registered_ids_make_vec():

@@ -98,7 +98,9 @@ def ji22(terms: dict[str, jax.Array], nonpositive: tuple[str, ...], scales: dict
     A term goes into P if its scaled values are ≥ 0 (scale and raw value of one sign),
     else into N. The reference decides by the sign of each term's sum over the batch;
     the raw values of every term have a fixed sign (``nonpositive`` are ≤ 0, the rest ≥
-    0), so this static split is the same except where a sum is 0, which adds 0 either way.
+    0), so this static split is the same except where a sum is 0, which adds 0 either way,
+    or NaN: the reference then adds the term to neither (``dribbling_robot_ball_yaw``,
+    whose default scale is therefore 0, `DribbleRewards`).
     """
     pos = [v for k, v in terms.items() if (scales[k] >= 0) != (k in nonpositive)]
     neg = [v for k, v in terms.items() if (scales[k] >= 0) == (k in nonpositive)]
@@ -139,6 +141,8 @@ class Dribble(lg.LeggedEnv):
     critic_extras_spec = EXTRAS_SPEC
     obs_noise = dro.NOISE_SCALE
     persistent_info = ("dr", "shared", "ball")
+    action_limit = 10.0
+    """The reference's ``train_dribbling.py`` sets ``clip_actions = 10``."""
 
     def __init__(self, config: DribbleConfig = DribbleConfig(), *, randomize: bool = True):
         super().__init__(GO1, "ball", config, randomize=randomize)

@@ -54,8 +54,11 @@ class DribbleRewards:
     """max over the front shoulders of exp(−4|p_ball − p_shoulder|²) (observed ball)"""
     dribbling_ball_vel: float = 4.0
     """exp(−|cmd − v_ball,xy|²/(2 tracking_sigma))"""
-    dribbling_robot_ball_yaw: float = 4.0
-    """exp(−2[(1 − d̂·ĉ) + (1 − d̂·ψ̂)]): robot→ball along the command and the heading"""
+    dribbling_robot_ball_yaw: float = 0.0
+    """exp(−2[(1 − d̂·ĉ) + (1 − d̂·ψ̂)]): robot→ball along the command and the heading.
+    The reference's config says 4.0, but its term is NaN for a zeroed command (0/0), and
+    a NaN batch sum puts the term in neither P nor N, so it trained without it
+    (docs/deviations.md §38); 4.0 gives the term as the config meant it"""
     dribbling_ball_vel_norm: float = 4.0
     """exp(−2(|cmd| − |v_ball,xy|)²)"""
     dribbling_ball_vel_angle: float = 4.0

@@ -26,8 +26,9 @@ Two of Gymnasium's autoreset modes (``gymnasium.vector.AutoresetMode``, or its v
 
 ``info["critic_obs"]`` (``[B, critic_obs_size]``) is the critic's observation (actor obs +
 privileged extras) matching the returned ``obs``. The action space is bounded by the
-task's clip (`symmrl.envs.base.Env.action_limit`: ±100 for the legged tasks, as the
-reference's ``clip_actions``, ±1 for probe), unbounded where a task does not clip.
+task's clip (`symmrl.envs.base.Env.action_limit`: ±100 for the CyberDog2 tasks and ±10
+for dribble, as the reference's ``clip_actions``, ±1 for probe), unbounded where a task
+does not clip.
 `symmrl.envs.gym_register` registers a Gymnasium id for every task
 (``gymnasium.make_vec("symmrl/StandTurn-v0", num_envs=N)``).
 """

@@ -121,8 +121,9 @@ class LeggedEnv(Env):
 
     info_spec: InfoSpec
     """Every info entry of the task's reset dict, with its mirror (set by the task)."""
-    action_limit: float | None = ACTION_CLIP
-    """`simulate` clips actions to ±`ACTION_CLIP`."""
+    action_limit: float = ACTION_CLIP
+    """`simulate` clips actions to ±`action_limit` (the reference's ``clip_actions``; a
+    task may lower it)."""
     flat_terrain: bool = True
     """The ground is the floor plane z = 0: `terrain_height` is 0 and the delay's swing
     test skips the query. A task on a terrain sets False and overrides `terrain_height`."""
@@ -303,7 +304,7 @@ class LeggedEnv(Env):
     def simulate(self, state: State, action: jax.Array) -> Simulated:
         """The physics of one policy step: the delayed PD loop on this env's model."""
         info = state.info
-        a = jnp.clip(action, -ACTION_CLIP, ACTION_CLIP)
+        a = jnp.clip(action, -self.action_limit, self.action_limit)
         q_pre = state.data.qpos[self.ids.qadr]
         model = self.model(info)
         precision = self.config.matmul_precision
