@@ -56,7 +56,8 @@ def test_assets_resolve_in_the_checkout():
     assert assets.preset("stand_turn") == str(REPO / "configs" / "stand_turn.yaml")
     assert assets.preset("probe.yaml") == str(REPO / "configs" / "probe.yaml")
     with pytest.raises(ValueError, match="no such file, and no preset of that name; presets: "
-                       "door, dribble, probe, slope, stand_turn"):
+                       "door, door_reference, dribble, probe, slope, slope_reference, "
+                       "stand_turn, stand_turn_reference$"):
         assets.preset("nope")
     with pytest.raises(ValueError, match="unknown data kind 'meshes'; choose one of: mjcf"):
         assets.root("meshes")
