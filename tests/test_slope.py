@@ -440,3 +440,5 @@ def test_test_mode_is_the_references_noise_on_com_zero():
     st = E.make("stand_turn", eval_turn=0.5 * np.pi)
     assert not st._noise
     assert np.abs(np.asarray(st.reset(key).info["dr"]["com"])).max() > 0
+    # door's test mode shares the layer's mechanism (`LeggedEnv.reset_state`)
+    assert np.all(np.asarray(E.make("door", test_mode=True).reset(key).info["dr"]["com"]) == 0)

@@ -127,6 +127,7 @@ class Door(lg.LeggedEnv):
         self.stand = rs.RearStand(self, CONTACT_BODIES, dob.TERMINATE_BODIES, ALLOWED_INITIAL)
         self._push = self._push and not config.test_mode
         self._curriculum = config.curriculum and not config.test_mode
+        self._zero_com = config.test_mode  # the reference's test.py: no COM displacement
 
     def model(self, info: dict):
         """The robot's DR (`LeggedEnv.model`) and the door's: panel mass, hinge damping
@@ -158,8 +159,6 @@ class Door(lg.LeggedEnv):
         data, legged, rest = self.reset_state(k_dr, u, CYBERDOG2.pose("sit"), cfg.base_z)
         u_phase, u_dx, u_dy, u_angle, u_cn, u_side, u_rot, u_noise = jnp.split(
             rest, np.cumsum([1, 1, 1, 1, 4, 1, 3]))
-        if cfg.test_mode:  # the reference's test.py: no COM displacement
-            legged["dr"] = {**legged["dr"], "com": jnp.zeros_like(legged["dr"]["com"])}
         left = self._side(u_side[0])
         span = lambda rng, x: rng[0] + (rng[1] - rng[0]) * x
         dx, dy = span(cfg.door_dx, u_dx[0]), span(cfg.door_dy, u_dy[0])

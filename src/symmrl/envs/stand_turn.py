@@ -94,6 +94,7 @@ class StandTurn(lg.LeggedEnv):
         self._noise = randomize and (self.reference_test_mode or not self._test)
         self._push = self._push and not self._test
         self._curriculum = config.curriculum and not self._test
+        self._zero_com = self._test and self.reference_test_mode
 
     @property
     def test_mode(self) -> bool:
@@ -139,8 +140,6 @@ class StandTurn(lg.LeggedEnv):
         n = self.reset_uniforms + 3 + FRAME_SPEC.size + self.task_uniforms
         data, legged, rest = self.reset_state(k_dr, jax.random.uniform(k_u, (n,)),
                                               CYBERDOG2.pose("sit"), cfg.base_z)
-        if self._test and self.reference_test_mode:  # test.py: no COM displacement
-            legged["dr"] = {**legged["dr"], "com": jnp.zeros_like(legged["dr"]["com"])}
         u_cmd, u_noise, u_task = jnp.split(rest, [3, 3 + FRAME_SPEC.size])
         data, task_info = self._reset_task(data, u_task)
         shared = {"step": jnp.zeros((), jnp.int32),

@@ -164,6 +164,7 @@ class LeggedEnv(Env):
         self.dt = robot.ctrl_dt
         self._push = randomize and config.push
         self._noise = randomize
+        self._zero_com = False  # a task's test mode as the reference's test.py (`reset_state`)
         # other free bodies of the scene (a ball): the mirror acts on them as on the root
         free = [j for j in range(mj.njnt) if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
                 and mj.jnt_bodyid[j] != ids.trunk]
@@ -224,6 +225,8 @@ class LeggedEnv(Env):
           ``(data, info, rest)``: ``data`` the cached `mjx.make_data` template with qpos,
           qvel replaced (no `mjx.forward`: reset stays cheap; other free bodies at the
           model's ``qpos0``), ``info`` the `legged_info` entries, ``rest`` the unused draws.
+          With ``_zero_com`` (set by a task's test mode) the trunk COM offset is 0, as the
+          reference's ``test.py`` sets ``com_displacement_range``.
         """
         nj, nv = self.robot.num_joints, self.mj_model.nv
         n_motor = motor_uniforms(self.config.dr, nj)
@@ -233,7 +236,10 @@ class LeggedEnv(Env):
         qpos0[0:7] = (0.0, 0.0, base_z, 1.0, 0.0, 0.0, 0.0)
         qpos = jnp.asarray(qpos0).at[self.ids.qadr].set(q)
         qvel = RESET_NOISE * (2.0 * u_qd - 1.0)
-        info = {"dr": sample_dr(k_dr, self.config.dr, nj, self.randomize),
+        dr = sample_dr(k_dr, self.config.dr, nj, self.randomize)
+        if self._zero_com:
+            dr["com"] = jnp.zeros_like(dr["com"])
+        info = {"dr": dr,
                 "motor": motor_from_uniform(u_motor, self.config.dr, self.randomize, nj),
                 "delay": init_delay(self.robot, q), "feet_z": jnp.zeros(len(self.robot.legs))}
         if self._actuator_state:
