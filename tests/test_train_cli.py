@@ -135,6 +135,33 @@ def test_presets_parse():
         assert cfg.ppo.batch_size % cfg.ppo.num_minibatches == 0
 
 
+def test_a_preset_extends_another(tmp_path, capsys):
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(
+        {"task": "probe", "seed": 3, "ppo": {"num_envs": 16, "learning_rate": 0.01},
+         "env": {"episode_length": 9, "dt": 0.05}}))
+    (tmp_path / "child.yaml").write_text(yaml.safe_dump(
+        {"extends": "base", "seed": 4, "ppo": {"learning_rate": 0.02},
+         "env": {"episode_length": 11}}))
+    cfg = train.load_yaml_config(str(tmp_path / "child.yaml"))
+    # the child's keys on top, nested sections merged key by key
+    assert (cfg.task, cfg.seed, cfg.ppo.num_envs, cfg.ppo.learning_rate) == ("probe", 4, 16, 0.02)
+    assert cfg.env_overrides == {"episode_length": 11, "dt": 0.05}
+    # a shipped preset by name: door_reference is door with the reference's PPO settings
+    door, ref = (train.load_yaml_config(train.assets.preset(n)) for n in ("door", "door_reference"))
+    assert ref.ppo.actor_hidden == door.ppo.actor_hidden and ref.env_overrides == door.env_overrides
+    assert (ref.ppo.std_param, ref.ppo.init_std, door.ppo.init_std) == ("raw", 1.0, 0.5)
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\nseed: 1\n")
+    (tmp_path / "b.yaml").write_text("extends: a\nseed: 2\n")
+    with pytest.raises(ValueError, match="extends makes a cycle: a.yaml -> b.yaml -> a.yaml"):
+        train.load_yaml_config(str(tmp_path / "a.yaml"))
+    (tmp_path / "orphan.yaml").write_text("extends: nosuch\n")
+    with pytest.raises(ValueError, match="extends 'nosuch': no such file.*presets: door"):
+        train.load_yaml_config(str(tmp_path / "orphan.yaml"))
+    (tmp_path / "bad.yaml").write_text("extends: [a, b]\n")
+    assert train.main(["--config", str(tmp_path / "bad.yaml"), *TINY]) == 2
+    assert "extends must be a preset name or a YAML file" in _flat(capsys.readouterr().err)
+
+
 def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     cfg_path = os.path.join(os.path.dirname(__file__), "..", "configs", "probe.yaml")
     argv = ["--config", cfg_path, "--variant", "eqic", "--total-steps", "128", "--seeds", "2",

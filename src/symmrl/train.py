@@ -147,7 +147,23 @@ check_task = cli.check_task
 
 
 def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
-    """A `TrainConfig` from a YAML preset on top of ``base`` (unknown keys are errors)."""
+    """A `TrainConfig` from a YAML preset on top of ``base`` (unknown keys are errors).
+
+    A preset may start from another: ``extends: NAME`` (a shipped preset, or a file
+    relative to this one) loads that preset first and applies this file's keys on top,
+    nested sections key by key (``ppo:``, ``env:``), e.g. ``configs/door_reference.yaml``
+    is ``configs/door.yaml`` with the reference's PPO settings.
+
+    Raises:
+      ValueError: on unreadable YAML, an unknown key, a bad value, a preset that extends
+        one that does not exist, or a cycle of ``extends``.
+    """
+    return _load_yaml_config(path, base, ())
+
+
+def _load_yaml_config(path: str, base: TrainConfig | None,
+                      chain: tuple[str, ...]) -> TrainConfig:
+    where = os.path.basename(path)
     try:
         with open(path) as f:
             data = yaml.safe_load(f) or {}
@@ -155,7 +171,28 @@ def load_yaml_config(path: str, base: TrainConfig | None = None) -> TrainConfig:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(e).split())}") from e
     except OSError as e:
         raise ValueError(f"cannot read {path}: {e.strerror or e}") from e
-    return from_dict(TrainConfig, data, base, where=os.path.basename(path))
+    if isinstance(data, dict) and "extends" in data:
+        data = dict(data)
+        parent = data.pop("extends")
+        if not isinstance(parent, str) or not parent:
+            raise ValueError(f"{where}: extends must be a preset name or a YAML file, "
+                             f"got {parent!r}")
+        local = os.path.join(os.path.dirname(os.path.abspath(path)), parent)
+        if not local.endswith(".yaml"):
+            local += ".yaml"
+        if os.path.isfile(local):
+            parent_path = local
+        elif parent.removesuffix(".yaml") in assets.preset_names() and os.sep not in parent:
+            parent_path = assets.preset(parent)
+        else:
+            raise ValueError(f"{where}: extends {parent!r}: no such file next to it and no "
+                             f"preset of that name; presets: {', '.join(_presets())}")
+        here = os.path.realpath(path)
+        if os.path.realpath(parent_path) in chain + (here,):
+            names = [os.path.basename(p) for p in chain + (here, parent_path)]
+            raise ValueError(f"{where}: extends makes a cycle: {' -> '.join(names)}")
+        base = _load_yaml_config(parent_path, base, chain + (here,))
+    return from_dict(TrainConfig, data, base, where=where)
 
 
 def parse_args(argv: Sequence[str] | None = None) -> tuple[TrainConfig, str | None]:
