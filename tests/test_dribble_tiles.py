@@ -1,5 +1,5 @@
-"""dribble's ground tiles: the tile lookup, the grid's mirror, the tiles (friction and
-restitution) in reset and in the model of the ball's contact (slow: the step's friction
+"""dribble's ground tiles: the tile lookup, the grid's mirror, the reference's border
+rings, the tiles (friction and restitution) in reset and in the model of the ball's contact (slow: the step's friction
 is the tile's under the trunk). The ball's bounce itself: test_dribble_bounce.py."""
 
 import dataclasses
@@ -30,6 +30,29 @@ def test_tile_lookup_and_its_mirror():
         E.make_config("dribble", ground_tiles=20)
 
 
+def test_border_rings_as_the_reference_lays_them():
+    """The reference's terrain: a 10 x 10 square of tiles a robot spawns on, ringed by 5
+    rings of friction 3.0. Tile (dx, dy) from the spawn tile is inside the square with
+    probability p(dx)·p(dy), p(d) = (10 − |d|)/10 for a spawn tile drawn on the square."""
+    n, inner = 21, 10
+    masks = jax.jit(jax.vmap(lambda k: dr.border_mask(k, n, 5, inner)))(
+        jax.random.split(jax.random.PRNGKey(0), 4000))
+    masks = np.asarray(masks).reshape(-1, n, n)
+    inside = ~masks
+    # each draw: one 10 x 10 block containing the spawn tile, the rest border
+    assert (inside.sum((1, 2)) == inner * inner).all() and inside[:, n // 2, n // 2].all()
+    rows, cols = inside.any(2), inside.any(1)
+    assert (rows.sum(1) == inner).all() and (cols.sum(1) == inner).all()
+    assert (inside == rows[:, :, None] & cols[:, None, :]).all()
+    d = np.abs(np.arange(n) - n // 2)
+    p = np.maximum(0, inner - d) / inner
+    np.testing.assert_allclose(inside.mean(0), np.outer(p, p), atol=0.03)
+    assert not np.asarray(dr.border_mask(jax.random.PRNGKey(1), n, 0, inner)).any()
+    assert not np.asarray(dr.border_mask(jax.random.PRNGKey(1), 1, 5, inner)).any()
+    with pytest.raises(ValueError, match="border_rings must be an int >= 0"):
+        E.make_config("dribble", border_rings=-1)
+
+
 def test_reset_draws_tiles_and_mirrors_them():
     """Per tile a friction and a restitution; the ball's contact takes the tile's under the
     ball (its friction, and the solref of PhysX's average of its 0 and the tile's
@@ -40,8 +63,16 @@ def test_reset_draws_tiles_and_mirrors_them():
     s = reset(jax.random.PRNGKey(0))
     tiles, rest = np.asarray(s.info["tiles"]), np.asarray(s.info["tile_restitution"])
     assert tiles.shape == rest.shape == (441,)
-    assert 0.7 <= tiles.min() < tiles.max() <= 4.0 and 0.0 <= rest.min() < rest.max() <= 1.0
-    assert abs(np.corrcoef(tiles, rest)[0, 1]) < 0.2  # independent draws
+    grid = tiles.reshape(21, 21)
+    inner = grid != 3.0  # the border rings' friction; U(0.7, 4.0) hits it with p 0
+    assert inner.sum() == 100 and inner[10, 10]  # the spawn square, the spawn tile in it
+    inner_tiles = grid[inner]
+    assert 0.7 <= inner_tiles.min() < inner_tiles.max() <= 4.0 and 0.0 <= rest.min() < rest.max() <= 1.0
+    assert abs(np.corrcoef(inner_tiles, rest[inner.reshape(-1)])[0, 1]) < 0.3  # independent
+    no_border = dr.Dribble(dataclasses.replace(env.config, border_rings=0))
+    free = np.asarray(jax.jit(no_border.reset)(jax.random.PRNGKey(0)).info["tiles"])
+    np.testing.assert_array_equal(free[inner.reshape(-1)], inner_tiles)  # the same draws
+    assert 0.7 <= free.min() and (free != 3.0).all()
     assert float(s.info["ground_friction"]) == tiles[220]
     ball = s.data.qpos[env.ball_qpos:env.ball_qpos + 2]
     i = int(dr.tile_index(ball, 21, 5.0))
