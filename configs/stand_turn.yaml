@@ -3,6 +3,8 @@
 # docs/deviations.md §33) and 300M steps instead of 5.9B. eqic on the reference physics
 # reached a settled heading error of 0.144 rad at 256M steps (paper: 0.254; 2000 envs x
 # 10 episodes; docs/benchmarks.md, session 9). stand_turn_reference.yaml is the reference.
+# door.yaml and slope.yaml extend this file (their reference configs extend the same
+# CyberCommonCfgPPO), so a change to the recipe here changes theirs.
 # Partial TrainConfig; unknown keys are errors. env: task overrides for symmrl.envs.make.
 task: stand_turn
 total_steps: 300000000     # the reference: 5898240000 (30000 iterations x 8192 x 24)

@@ -108,6 +108,9 @@ def test_wheel_installs_and_runs_outside_the_repo(tmp_path):
         assert bool(jnp.isfinite(s.obs).all())
         cfg, _ = train.parse_args(["--config", "stand_turn"])
         assert cfg.ppo.num_envs == 8192 and cfg.task == "stand_turn"
+        # a preset that extends one that extends another, inside the wheel
+        cfg, _ = train.parse_args(["--config", "door_reference"])
+        assert (cfg.task, cfg.ppo.num_envs, cfg.ppo.std_param) == ("door", 8192, "raw")
         print("stepped", s.obs.shape)
     """).replace("VENV", repr(str(venv)))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
