@@ -50,7 +50,8 @@ class SlopeConfig(LeggedConfig):
     """stacked actor frames"""
     eval_level: int | None = None
     """test mode: every env at this level, vx = eval_vx, heading = initial (re-set to the
-    current heading every resample_steps), no y jitter; curricula, pushes and obs noise off"""
+    current heading every resample_steps), no y jitter; curricula and pushes off, obs noise
+    on and the trunk COM offset 0 (the reference's test.py)"""
     eval_vx: float = 0.3
     """test mode: the vx command, m/s"""
     init_clock: float = 0.0
