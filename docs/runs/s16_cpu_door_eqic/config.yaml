@@ -9,7 +9,7 @@ updates_per_call: 10
 checkpoint_every: 20
 keep_checkpoints: 3
 checkpoint_physics: integration
-time_limit: 4200.0
+time_limit: 3300.0
 out: /tmp/cpu_door
 name: eqic
 progress: true
