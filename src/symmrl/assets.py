@@ -20,7 +20,7 @@ import os
 import pathlib
 from collections.abc import Sequence
 
-__all__ = ["path", "preset", "preset_names", "root"]
+__all__ = ["path", "preset", "preset_names", "root", "shipped_preset"]
 
 KINDS = {"mjcf": ("assets", "mjcf"), "configs": ("configs",)}
 """Data kind -> its directory in a checkout; in the package it is ``_data/<kind>``."""
@@ -66,6 +66,15 @@ def preset_names() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in root("configs").glob("*.yaml")))
 
 
+def shipped_preset(name: str) -> str | None:
+    """The file of the shipped preset ``name`` (``stand_turn`` or ``stand_turn.yaml``), or
+    None if there is no such preset."""
+    name = name.removesuffix(".yaml")
+    if os.sep not in name and name in preset_names():
+        return str(root("configs") / f"{name}.yaml")
+    return None
+
+
 def preset(name_or_path: str, listed: Sequence[str] | None = None) -> str:
     """The YAML file of ``--config``: an existing file as given, else a shipped preset by
     name (``stand_turn`` or ``stand_turn.yaml``).
@@ -79,8 +88,8 @@ def preset(name_or_path: str, listed: Sequence[str] | None = None) -> str:
     """
     if os.path.isfile(name_or_path):
         return name_or_path
-    name = name_or_path.removesuffix(".yaml")
-    if os.sep not in name and name in preset_names():
-        return str(root("configs") / f"{name}.yaml")
+    path = shipped_preset(name_or_path)
+    if path is not None:
+        return path
     raise ValueError(f"--config {name_or_path}: no such file, and no preset of that name; "
                      f"presets: {', '.join(preset_names() if listed is None else listed)}")

@@ -182,11 +182,8 @@ def _load_yaml_config(path: str, base: TrainConfig | None,
         local = os.path.join(os.path.dirname(os.path.abspath(path)), parent)
         if not local.endswith(".yaml"):
             local += ".yaml"
-        if os.path.isfile(local):
-            parent_path = local
-        elif parent.removesuffix(".yaml") in assets.preset_names() and os.sep not in parent:
-            parent_path = assets.preset(parent)
-        else:
+        parent_path = local if os.path.isfile(local) else assets.shipped_preset(parent)
+        if parent_path is None:
             raise ValueError(f"{where}: extends {parent!r}: no such file next to it and no "
                              f"preset of that name; presets: {', '.join(_presets())}")
         here = os.path.realpath(path)
