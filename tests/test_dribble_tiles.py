@@ -1,6 +1,7 @@
 """dribble's ground tiles: the tile lookup, the grid's mirror, the reference's border
-rings, the tiles (friction and restitution) in reset and in the model of the ball's contact (slow: the step's friction
-is the tile's under the trunk). The ball's bounce itself: test_dribble_bounce.py."""
+rings, the tiles (friction and restitution) in reset and in the model of the ball's
+contact (slow: the step's friction is the tile's under the trunk). The ball's bounce
+itself: test_dribble_bounce.py."""
 
 import dataclasses
 
@@ -35,7 +36,7 @@ def test_border_rings_as_the_reference_lays_them():
     rings of friction 3.0. Tile (dx, dy) from the spawn tile is inside the square with
     probability p(dx)·p(dy), p(d) = (10 − |d|)/10 for a spawn tile drawn on the square."""
     n, inner = 21, 10
-    masks = jax.jit(jax.vmap(lambda k: dr.border_mask(k, n, 5, inner)))(
+    masks = jax.jit(jax.vmap(lambda k: dr.border_mask(k, n, inner)))(
         jax.random.split(jax.random.PRNGKey(0), 4000))
     masks = np.asarray(masks).reshape(-1, n, n)
     inside = ~masks
@@ -47,10 +48,9 @@ def test_border_rings_as_the_reference_lays_them():
     d = np.abs(np.arange(n) - n // 2)
     p = np.maximum(0, inner - d) / inner
     np.testing.assert_allclose(inside.mean(0), np.outer(p, p), atol=0.03)
-    assert not np.asarray(dr.border_mask(jax.random.PRNGKey(1), n, 0, inner)).any()
-    assert not np.asarray(dr.border_mask(jax.random.PRNGKey(1), 1, 5, inner)).any()
-    with pytest.raises(ValueError, match="border_rings must be an int >= 0"):
-        E.make_config("dribble", border_rings=-1)
+    assert not np.asarray(dr.border_mask(jax.random.PRNGKey(1), 1, inner)).any()
+    with pytest.raises(ValueError, match="spawn_tiles must be an int >= 1, got 0"):
+        E.make_config("dribble", spawn_tiles=0)
 
 
 def test_reset_draws_tiles_and_mirrors_them():
@@ -69,7 +69,7 @@ def test_reset_draws_tiles_and_mirrors_them():
     inner_tiles = grid[inner]
     assert 0.7 <= inner_tiles.min() < inner_tiles.max() <= 4.0 and 0.0 <= rest.min() < rest.max() <= 1.0
     assert abs(np.corrcoef(inner_tiles, rest[inner.reshape(-1)])[0, 1]) < 0.3  # independent
-    no_border = dr.Dribble(dataclasses.replace(env.config, border_rings=0))
+    no_border = dr.Dribble(dataclasses.replace(env.config, border=False))
     free = np.asarray(jax.jit(no_border.reset)(jax.random.PRNGKey(0)).info["tiles"])
     np.testing.assert_array_equal(free[inner.reshape(-1)], inner_tiles)  # the same draws
     assert 0.7 <= free.min() and (free != 3.0).all()

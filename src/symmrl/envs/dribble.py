@@ -109,13 +109,11 @@ def ji22(terms: dict[str, jax.Array], nonpositive: tuple[str, ...], scales: dict
     return p * jnp.exp(n / sigma), p, n
 
 
-def border_mask(key: jax.Array, n: int, rings: int, inner: int) -> jax.Array:
+def border_mask(key: jax.Array, n: int, inner: int) -> jax.Array:
     """``[n * n]`` bool, True on the tiles of an ``n x n`` grid centred on the spawn tile
     that lie outside the reference's inner ``inner x inner`` square (its border rings, or
-    beyond its terrain), for a spawn tile drawn uniformly on that square; all False for
-    ``rings = 0``. The draw mirrors into itself: spawn column k ↦ inner − 1 − k."""
-    if rings == 0:
-        return jnp.zeros((n * n,), bool)
+    beyond its terrain), for a spawn tile drawn uniformly on that square. The draw
+    mirrors into itself: spawn column k ↦ inner − 1 − k."""
     k = jax.random.randint(key, (2,), 0, inner)
     d = jnp.arange(n) - n // 2
     inside = (k[:, None] + d >= 0) & (k[:, None] + d < inner)  # [2, n]: x, y
@@ -290,9 +288,8 @@ class Dribble(lg.LeggedEnv):
                              jnp.asarray(0.5 * (r[0] + r[1]), lg.default_float()))
         q0 = jnp.asarray(GO1.default_pose)
         tiles = jnp.broadcast_to(lerp(cfg.ground_friction, u_ball[2:]), (n_tiles,))
-        if self.randomize:  # the reference's border rings, from a key of their own
-            border = border_mask(jax.random.fold_in(k_u, 2), cfg.ground_tiles,
-                                 cfg.border_rings, cfg.spawn_tiles)
+        if self.randomize and cfg.border:  # the reference's border, from a key of its own
+            border = border_mask(jax.random.fold_in(k_u, 2), cfg.ground_tiles, cfg.spawn_tiles)
             tiles = jnp.where(border, jnp.asarray(cfg.border_friction, tiles.dtype), tiles)
         # from a key of their own: the draws above are those of before restitution
         u_rest = jax.random.uniform(jax.random.fold_in(k_u, 1), (n_tiles,))

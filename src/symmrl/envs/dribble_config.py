@@ -181,11 +181,12 @@ class DribbleConfig(LeggedConfig):
     friction per episode"""
     tile_size: float = 5.0
     """tile side, m (beyond the grid the edge tiles extend)"""
-    border_rings: int = 5
-    """the reference's border (``num_border_boxes``): its terrain is ``spawn_tiles`` x
-    ``spawn_tiles`` tiles ringed by this many rings of friction ``border_friction``, and a
-    robot spawns on one of the inner tiles; each reset draws that tile, and every tile of
-    the grid outside the inner square takes ``border_friction`` (with DR on; 0: none)"""
+    border: bool = True
+    """the reference's border (``num_border_boxes = 5``): its terrain is ``spawn_tiles`` x
+    ``spawn_tiles`` tiles ringed by 5 rings of friction ``border_friction``, and a robot
+    spawns on one of the inner tiles; each reset draws that tile, and every tile of the
+    grid outside the inner square takes ``border_friction``: the rings and, beyond them,
+    where the reference's terrain ends (with DR on; False: every tile drawn)"""
     spawn_tiles: int = 10
     """the side of the inner square of tiles the robot spawns on (the reference's 20 − 2·5)"""
     border_friction: float = 3.0
@@ -211,10 +212,8 @@ class DribbleConfig(LeggedConfig):
             raise ValueError("ground_restitution must be a range within [0, 1] and "
                              "ball_restitution within [0, 1], got "
                              f"{self.ground_restitution!r}, {self.ball_restitution!r}")
-        if not (isinstance(self.border_rings, int) and self.border_rings >= 0
-                and isinstance(self.spawn_tiles, int) and self.spawn_tiles >= 1):
-            raise ValueError(f"border_rings must be an int >= 0 and spawn_tiles an int >= 1, "
-                             f"got {self.border_rings!r}, {self.spawn_tiles!r}")
+        if not (isinstance(self.spawn_tiles, int) and self.spawn_tiles >= 1):
+            raise ValueError(f"spawn_tiles must be an int >= 1, got {self.spawn_tiles!r}")
         if not self.tile_size > 0:
             raise ValueError(f"tile_size must be > 0, got {self.tile_size!r}")
         if self.eval_cmd is not None and len(self.eval_cmd) != 2:
