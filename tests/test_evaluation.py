@@ -216,3 +216,39 @@ def test_logger_prints_the_shown_evaluation_metrics_only(tmp_path):
                     {"eval/a/x": np.array([3.0]), "eval/a/y": np.array([4.0])})
     log.close()
     assert lines[-1] == "eval at update 1: a/y 4"
+
+
+def test_the_evaluation_time_is_shown_and_left_out_of_sps(tmp_path):
+    """An update whose call also ran the evaluation: ``sps`` counts the training call
+    alone (it once counted the evaluation too: 12 steps/s for dribble's first call on a
+    CPU, whose evaluation took 8 minutes), and the eval line says how long it took."""
+    import csv
+
+    from symmrl.ppo.logging import RunLogger
+
+    times = iter([0.0, 12.0, 14.0])  # start; 2 s of training + 10 s of evaluation; 2 s
+    lines = []
+    log = RunLogger(str(tmp_path), total_updates=2, steps_per_update=100, seeds=1,
+                    progress=False, clock=lambda: next(times), extra_fields=("eval/a/y",))
+    log.write = lines.append
+    log.log_updates(0, {"episode/return": np.array([1.0])}, {"eval/a/y": np.array([4.0])},
+                    extra_seconds=10.0)
+    log.log_updates(1, {"episode/return": np.array([1.0])})
+    log.close()
+    assert "eval at update 1 (10.0 s): a/y 4" in lines, lines
+    with open(tmp_path / "metrics.csv") as f:
+        sps = [float(r["sps"]) for r in csv.DictReader(f)]
+    assert sps == [50.0, 50.0]  # 100 steps in 2 s each, the evaluation's 10 s left out
+
+
+def test_the_train_evaluator_says_what_it_runs():
+    from symmrl.envs import make, registry
+    from symmrl.evaluation import TrainEvaluator
+
+    ev = TrainEvaluator(registry.protocol("door"), lambda cond: make("door", num_envs=4, **cond),
+                        lambda stats: None, every=10, envs=4)
+    text = ev.describe()
+    conds = list(registry.protocol("door").conditions(ev.settings, {}))
+    assert text == (f"{len(conds)} conditions ({', '.join(conds)}) x 4 envs x 1 episode, "
+                    "deterministic"), text
+    assert ev.first

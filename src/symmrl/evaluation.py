@@ -216,12 +216,14 @@ class TrainEvaluator:
       every: updates between evaluations.
       episodes, discard: per env.
       seeds: the run's number of seeds (leading axis of params and statistics).
+      run: the run's task overrides (the conditions may depend on them).
+      envs: the envs per condition that ``make_env`` builds (for `describe`).
     """
 
     def __init__(self, protocol: EvalProtocol, make_env: Callable, policy_fn: Callable, *,
                  every: int, episodes: int = 1, discard: int = 0, seeds: int = 1,
-                 run: Mapping[str, Any] | None = None):
-        self.protocol, self.make_env, self.every = protocol, make_env, every
+                 run: Mapping[str, Any] | None = None, envs: int | None = None):
+        self.protocol, self.make_env, self.every, self.envs = protocol, make_env, every, envs
         self.episodes, self.discard, self.seeds = episodes, discard, seeds
         self.settings, self.run = protocol.settings(), dict(run or {})
         self.policy = lambda p, obs: policy_fn(p[1])(p[0], obs)
@@ -230,6 +232,20 @@ class TrainEvaluator:
         self.names = tuple(f"eval/{k}" for k in names)
         # the names printed at each evaluation (`EvalProtocol.headline`)
         self.shown = tuple(f"eval/{k}" for k in protocol.shown(names))
+
+    @property
+    def first(self) -> bool:
+        """Whether no evaluation has run yet (the next one compiles its rollouts)."""
+        return not self._compiled
+
+    def describe(self) -> str:
+        """What one evaluation runs, e.g. ``"2 conditions (left, right) x 64 envs x 1
+        episode, deterministic"``."""
+        conds = list(self.protocol.conditions(self.settings, self.run))
+        per = f" x {self.envs} envs" if self.envs else ""
+        eps = self.discard + self.episodes
+        return (f"{len(conds)} condition{'s' * (len(conds) != 1)} ({', '.join(conds)}){per} "
+                f"x {eps} episode{'s' * (eps != 1)}, deterministic")
 
     def due(self, before: int, after: int) -> bool:
         """Whether an evaluation falls in updates ``before + 1 .. after``."""

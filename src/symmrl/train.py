@@ -563,7 +563,7 @@ def train_evaluator(cfg: TrainConfig, trainer: Any):
                                  **merge_overrides(cfg.env_overrides, cond))
     return TrainEvaluator(protocol(cfg.task), make_env, trainer.policy_fn,
                           every=cfg.eval_every, episodes=cfg.eval_episodes, seeds=cfg.seeds,
-                          run=cfg.env_overrides)
+                          run=cfg.env_overrides, envs=cfg.eval_envs)
 
 
 def build(cfg: TrainConfig):
@@ -649,18 +649,24 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                     lambda: loop.lower(state, np.int32(1)).compile())
                 log.write(f"compiled in {time.monotonic() - t0:.1f} s")
             log.restart_clock()  # the first call's steps/s leaves the compile out
-            stop.busy = f"the current host call (at most about {CALL_SECONDS:.0f} s)"
         per_update = None
         while u < total and stop.signal is None:
             k = updates_this_call(u, cfg, per_update, stop.seconds_left())
+            stop.busy = f"the current host call (at most about {CALL_SECONDS:.0f} s)"
             t0 = time.monotonic()
             state, metrics = _in_thread(lambda: jax_ready(step(state, np.int32(k))))
             per_update = (time.monotonic() - t0) / k
             metrics = {key: np.asarray(v)[..., :k] for key, v in metrics.items()}
-            extra = None
+            extra, eval_s = None, 0.0
             if evaluator and (evaluator.due(u, u + k) or u == start):
+                if evaluator.first:  # compiles one rollout per condition: can take minutes
+                    log.write(f"evaluating at update {u + k}: {evaluator.describe()}; the "
+                              "first evaluation compiles it ...")
+                stop.busy = f"the evaluation ({evaluator.describe()})"
+                t0 = time.monotonic()
                 extra = _in_thread(lambda: evaluator(state.params, state.obs_stats))
-            log.log_updates(u, metrics, extra)
+                eval_s = time.monotonic() - t0
+            log.log_updates(u, metrics, extra, extra_seconds=eval_s)
             ok = finite_seeds(state.params, cfg.seeds)
             if not ok.all():
                 last = ckpt.latest_step()

@@ -76,12 +76,15 @@ class RunLogger:
             self._writer.writeheader()
 
     def log_updates(self, first_update: int, metrics: dict[str, Any],
-                    last_extra: dict[str, Any] | None = None) -> dict[str, float]:
+                    last_extra: dict[str, Any] | None = None,
+                    extra_seconds: float = 0.0) -> dict[str, float]:
         """Logs ``k`` updates numbered ``first_update + 1 .. first_update + k``.
 
         ``last_extra``: ``{name: [seeds]}`` values of the last update only (e.g. an
         evaluation; its names should be in ``extra_fields``, so that the CSV has their
-        columns from the first row). Returns the last update's metrics averaged over seeds.
+        columns from the first row). ``extra_seconds``: wall time since the last call that
+        was not training (the evaluation): left out of ``sps`` and shown on the eval line.
+        Returns the last update's metrics averaged over seeds.
         """
         m = {k: np.asarray(v, dtype=np.float64) for k, v in metrics.items()}
         extra = {k: np.asarray(v, np.float64).reshape(-1) for k, v in (last_extra or {}).items()}
@@ -89,7 +92,7 @@ class RunLogger:
             m = {k: v[None] for k, v in m.items()}
         k = next(iter(m.values())).shape[1]
         now = self._clock()
-        sps = k * self.steps_per_update / max(now - self._t_last, 1e-9)
+        sps = k * self.steps_per_update / max(now - self._t_last - extra_seconds, 1e-9)
         self._t_last = now
         if self._writer is None:
             self._open_csv(["update", "env_steps", "seed", "wall_time", "sps", *sorted(m),
@@ -135,7 +138,8 @@ class RunLogger:
             keep = self.extra_shown if self.extra_shown is not None else tuple(extra)
             shown = [f"{key[5:]} {np.nanmean(v):.4g}" for key, v in extra.items()
                      if key in keep and np.isfinite(v).any()]
-            self.write(f"eval at update {first_update + k}: " + " | ".join(shown))
+            took = f" ({extra_seconds:.1f} s)" if extra_seconds > 0 else ""
+            self.write(f"eval at update {first_update + k}{took}: " + " | ".join(shown))
         return last
 
     def write(self, line: str) -> None:
