@@ -1,7 +1,8 @@
 """``python -m symmrl.export``: ONNX Runtime and the NumPy runner against symmrl's policy.
 
 One tiny probe run per variant (module fixture): eqic with 2 seeds (policy tree with a
-leading seed axis and a saved ``dense_actor``), ppo with 1 seed.
+leading seed axis and a saved ``dense_actor``), ppo with 1 seed; and dribble actors with
+an adaptation module, built and saved-as-a-tree without training.
 """
 
 import functools
@@ -181,6 +182,73 @@ def test_every_activation_and_no_normaliser():
             where = f"{name}, normaliser {normalised}"
             assert _err(onnx_out, ref) < TOL, where
             assert _err(np_out, ref) < TOL, where
+
+
+@pytest.fixture(scope="module")
+def adapted():
+    """A dribble actor with an adaptation module (2 frames, small widths), as `policy_io`
+    saves it: ``(symmetry, {nets: (meta, tree)})``, eqic with its ``dense_actor``."""
+    import jax
+
+    from symmrl.nets import make_actor_critic
+
+    env_kw = {"history_length": 2}
+    sym = make("dribble", num_envs=1, **env_kw).symmetry  # the stacked frames
+    size = sym.obs.size
+    rng = np.random.default_rng(5)
+    # mirror-invariant statistics, as eqic keeps them: (m + g m) / 2, (v + |g| v) / 2
+    m = rng.normal(size=size).astype(np.float32)
+    v = rng.uniform(0.2, 3.0, size=size).astype(np.float32)
+    stats = {"mean": (m + np.asarray(sym.obs(m))) / 2,
+             "var": (v + np.abs(np.asarray(sym.obs(v)))) / 2, "count": np.float32(10.0)}
+    out = {}
+    for nets, variant in (("equivariant", "eqic"), ("mlp", "ppo")):
+        ac = make_actor_critic(nets, sym, (16, 8), (16,), adaptation_hidden=(8,))
+        params = jax.device_get(ac.init(jax.random.PRNGKey(7)))
+        tree = {"obs_stats": stats, "actor": params["actor"]}
+        if nets != "mlp":
+            tree["dense_actor"] = jax.device_get(ac.export_dense(params)[1]["actor"])
+        meta = {"task": "dribble", "variant": variant, "nets": nets, "seeds": 1, "seed": 0,
+                "actor_hidden": [16, 8], "adaptation_hidden": [8], "activation": "elu",
+                "obs_clip": 10.0, "normalize_obs": True, "std_param": "log", "env": env_kw}
+        out[variant] = (meta, tree)
+    return sym, out
+
+
+@pytest.mark.parametrize("variant", ["eqic", "ppo"])
+def test_an_actor_with_an_adaptation_module_exports(adapted, variant):
+    """ONNX and NumPy run the module and the mean network on concat(x, latent) as symmrl
+    does; the eqic export is equivariant; its baked export (no dense_actor) matches."""
+    sym, policies = adapted
+    meta, tree = policies[variant]
+    obs = _obs(64, sym.obs.size, seed=4)
+    import jax
+
+    ref = np.asarray(jax.jit(policy_io.SavedPolicy(meta, tree).apply_fn(sym))(tree, obs)[0])
+    pol = ex.exported_policy(meta, tree)
+    assert len(pol.adapt_kernels) == 2 and pol.obs_size == sym.obs.size == 2 * 78
+    assert pol.kernels[0].shape[0] == sym.obs.size + sym.adaptation.size
+    sess = ort.InferenceSession(ex.to_onnx(pol).SerializeToString(),
+                                providers=["CPUExecutionProvider"])
+    onnx_out = sess.run(["action"], {"obs": obs})[0]
+    np_out = ex.run_numpy(pol.arrays(), obs)
+    assert onnx_out.shape == np_out.shape == ref.shape == (64, sym.action.size)
+    assert _err(onnx_out, ref) < TOL and _err(np_out, ref) < TOL
+    # the module matters: the output changes when its last layer is zeroed
+    cut = pol.arrays()
+    cut["adapt_kernel_1"] = np.zeros_like(cut["adapt_kernel_1"])
+    cut["adapt_bias_1"] = np.zeros_like(cut["adapt_bias_1"])
+    assert np.max(np.abs(ex.run_numpy(cut, obs) - np_out)) > 1e-3
+    mirrored = sess.run(["action"], {"obs": np.asarray(sym.obs(obs), np.float32)})[0]
+    err = _err(mirrored, np.asarray(sym.action(onnx_out)))
+    if variant == "eqic":
+        assert err < TOL, err
+        baked = ex.exported_policy(meta, {k: v for k, v in tree.items() if k != "dense_actor"})
+        for a, b in zip(pol.adapt_kernels + pol.kernels, baked.adapt_kernels + baked.kernels,
+                        strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-6)
+    else:
+        assert err > 1e-3  # the check can fail
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -3,7 +3,13 @@
 The exported function is the deterministic policy, the action mean of
 `symmrl.eval.make_policy`::
 
-    obs → (obs − mean) / std → clip to ±obs_clip → dense MLP → action mean
+    obs → (obs − mean) / std → clip to ±obs_clip → x → dense MLP → action mean
+
+With an adaptation module (``adaptation_hidden`` in ``policy.yaml``, the dribble actor:
+`symmrl.nets.MLPPolicy`), a second dense MLP reads ``x`` and the mean network reads
+``concat(x, latent)``::
+
+    x → adaptation MLP → latent;  concat(x, latent) → dense MLP → action mean
 
 The normaliser and its clip are left out where the run trained without one
 (``normalize_obs: false`` in ``policy/policy.yaml``). An ``eqic`` actor is exported as the
@@ -19,11 +25,13 @@ Files, in ``RUN_DIR/export/`` (``RUN_DIR/export/seed_K/`` for a run with several
 
 * ``policy.onnx``: ONNX opset 17 (IR version 8), input ``obs [batch, obs_size]`` float32,
   output ``action [batch, action_size]``; built with the ``onnx`` package alone
-  (``onnx.helper``: Sub, Div, Clip, MatMul, Add and the activation's ops). The graph's
+  (``onnx.helper``: Sub, Div, Clip, MatMul, Add, Concat and the activation's ops). The graph's
   metadata names the task, variant and seed.
 * ``policy.npz``: ``kernel_i [in, out]`` and ``bias_i [out]`` for ``i < num_layers``,
   ``activation`` (a name), and, with a normaliser, ``obs_mean``, ``obs_std`` (already
-  ``sqrt(max(var, 1e-8))``) and ``obs_clip``; `run_numpy` runs it with NumPy alone.
+  ``sqrt(max(var, 1e-8))``) and ``obs_clip``; with an adaptation module also
+  ``adapt_kernel_i``, ``adapt_bias_i`` for ``i < adapt_num_layers`` (the same activation
+  after every layer but its last). `run_numpy` runs it with NumPy alone.
 
 `run_numpy`, `load_npz` and `NUMPY_ACTIVATIONS` need nothing but NumPy, and importing
 this module imports nothing else, so they can run on a robot without JAX; the export
@@ -91,12 +99,18 @@ def run_numpy(weights: Mapping[str, Any], obs: Any) -> np.ndarray:
         clip = np.float32(weights["obs_clip"])
         x = np.clip((x - weights["obs_mean"]) / weights["obs_std"], -clip, clip)
     act = NUMPY_ACTIVATIONS[str(weights["activation"])]
-    n = int(weights["num_layers"])
-    for i in range(n):
-        x = x @ weights[f"kernel_{i}"] + weights[f"bias_{i}"]
-        if i < n - 1:
-            x = act(x)
-    return x.astype(np.float32, copy=False)
+
+    def mlp(x, prefix, n):
+        for i in range(n):
+            x = x @ weights[f"{prefix}kernel_{i}"] + weights[f"{prefix}bias_{i}"]
+            if i < n - 1:
+                x = act(x)
+        return x
+
+    if "adapt_num_layers" in weights:
+        latent = mlp(x, "adapt_", int(weights["adapt_num_layers"]))
+        x = np.concatenate([x, latent.astype(x.dtype, copy=False)], axis=-1)
+    return mlp(x, "", int(weights["num_layers"])).astype(np.float32, copy=False)
 
 
 def load_npz(path: str) -> dict[str, np.ndarray]:
@@ -116,11 +130,16 @@ class ExportedPolicy:
       activation: a name from `NUMPY_ACTIVATIONS` (after every layer but the last).
       obs_mean, obs_std, obs_clip: the normaliser (None where the run used none).
       meta: task, variant, seed and sizes, for the files' metadata.
+      adapt_kernels, adapt_biases: the adaptation module's dense layers (empty without
+        one); the first of ``kernels`` then reads ``concat(obs, latent)``.
     """
 
-    def __init__(self, kernels, biases, activation, obs_mean, obs_std, obs_clip, meta):
+    def __init__(self, kernels, biases, activation, obs_mean, obs_std, obs_clip, meta,
+                 adapt_kernels=(), adapt_biases=()):
         self.kernels = [np.asarray(k, np.float32) for k in kernels]
         self.biases = [np.asarray(b, np.float32) for b in biases]
+        self.adapt_kernels = [np.asarray(k, np.float32) for k in adapt_kernels]
+        self.adapt_biases = [np.asarray(b, np.float32) for b in adapt_biases]
         self.activation = str(activation)
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, np.float32)
         self.obs_std = None if obs_std is None else np.asarray(obs_std, np.float32)
@@ -132,6 +151,8 @@ class ExportedPolicy:
 
     @property
     def obs_size(self) -> int:
+        if self.adapt_kernels:
+            return self.adapt_kernels[0].shape[0]
         return self.kernels[0].shape[0]
 
     @property
@@ -144,6 +165,10 @@ class ExportedPolicy:
                                       "activation": np.asarray(self.activation)}
         for i, (k, b) in enumerate(zip(self.kernels, self.biases, strict=True)):
             out[f"kernel_{i}"], out[f"bias_{i}"] = k, b
+        if self.adapt_kernels:
+            out["adapt_num_layers"] = np.asarray(len(self.adapt_kernels))
+            for i, (k, b) in enumerate(zip(self.adapt_kernels, self.adapt_biases, strict=True)):
+                out[f"adapt_kernel_{i}"], out[f"adapt_bias_{i}"] = k, b
         if self.obs_mean is not None:
             out.update(obs_mean=self.obs_mean, obs_std=self.obs_std,
                        obs_clip=np.asarray(self.obs_clip, np.float32))
@@ -151,12 +176,13 @@ class ExportedPolicy:
         return out
 
 
-def _dense_mean_params(meta: dict, tree: Any) -> dict:
-    """The dense MLP of the actor mean of one seed's policy tree (``dense_0 .. dense_L``)."""
+def _dense_actor_params(meta: dict, tree: Any) -> dict:
+    """The dense actor's params of one seed's policy tree: ``mean`` (``dense_0 ..
+    dense_L``) and, with an adaptation module, ``adaptation``."""
     if "dense_actor" in tree:
-        return tree["dense_actor"]["params"]["mean"]
+        return tree["dense_actor"]["params"]
     if meta["nets"] == "mlp":
-        return tree["actor"]["params"]["mean"]
+        return tree["actor"]["params"]
     # An equivariant actor saved without its dense export: bake it here. The saved tree
     # has no critic, so zeros stand in (their export is discarded).
     import jax
@@ -164,43 +190,45 @@ def _dense_mean_params(meta: dict, tree: Any) -> dict:
     from symmrl.envs import make
     from symmrl.nets import make_actor_critic
 
-    env = make(meta["task"], **(meta.get("env") or {}))
+    env = make(meta["task"], num_envs=1, **(meta.get("env") or {}))  # history stacked
     hidden = tuple(meta["actor_hidden"])
     ac = make_actor_critic(meta["nets"], env.symmetry, hidden, hidden, meta["activation"],
-                           std_param=meta.get("std_param", "log"))
+                           std_param=meta.get("std_param", "log"),
+                           adaptation_hidden=tuple(meta.get("adaptation_hidden") or ()))
     shapes = jax.eval_shape(ac.init, jax.random.key(0))["critic"]  # traced, not run
     critic = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), shapes)
-    _, dense = ac.export_dense({"actor": tree["actor"], "critic": critic})
-    return dense["actor"]["params"]["mean"]
+    actor = jax.tree.map(jax.numpy.asarray, tree["actor"])  # host arrays work too
+    _, dense = ac.export_dense({"actor": actor, "critic": critic})
+    return dense["actor"]["params"]
+
+
+def _chain(layers: Mapping[str, Any], what: str) -> tuple[list, list]:
+    """``(kernels, biases)`` of an `symmrl.nets.MLP`'s params ``dense_0 .. dense_L``."""
+    names = [f"dense_{i}" for i in range(len(layers))]
+    if sorted(layers) != sorted(names):
+        raise ValueError(f"unexpected {what} layers {sorted(layers)}; expected {names}")
+    return ([np.asarray(layers[k]["kernel"]) for k in names],
+            [np.asarray(layers[k]["bias"]) for k in names])
 
 
 def exported_policy(meta: dict, tree: Any, seed_index: int = 0) -> ExportedPolicy:
     """The plain arrays of seed ``seed_index`` of a saved policy (`symmrl.ppo.policy_io.load`).
 
     Raises:
-      ValueError: a seed index out of range (naming the allowed ones), an activation
-        that cannot be exported, or an actor with an adaptation module (not one chain of
-        dense layers; not supported yet).
+      ValueError: a seed index out of range (naming the allowed ones), or an activation
+        that cannot be exported.
     """
     from symmrl.ppo.policy_io import SavedPolicy
-
-    if meta.get("adaptation_hidden"):
-        raise ValueError(f"the actor has an adaptation module (adaptation_hidden "
-                         f"{meta['adaptation_hidden']}), which is not one chain of dense "
-                         f"layers; its export is not supported yet")
 
     seeds = int(meta.get("seeds", 1))
     if not 0 <= seed_index < seeds:
         raise ValueError(f"--seed-index {seed_index} out of range: the run has {seeds} "
                          f"seed(s); allowed: {', '.join(map(str, range(seeds)))}")
     tree = SavedPolicy(meta, tree).seed_params(seed_index)
-    layers = _dense_mean_params(meta, tree)
-    n = len(layers)
-    names = [f"dense_{i}" for i in range(n)]
-    if sorted(layers) != sorted(names):
-        raise ValueError(f"unexpected actor layers {sorted(layers)}; expected {names}")
-    kernels = [np.asarray(layers[k]["kernel"]) for k in names]
-    biases = [np.asarray(layers[k]["bias"]) for k in names]
+    params = _dense_actor_params(meta, tree)
+    kernels, biases = _chain(params["mean"], "actor")
+    adapt_k, adapt_b = ([], []) if not meta.get("adaptation_hidden") else _chain(
+        params["adaptation"], "adaptation module")
     if meta.get("normalize_obs", True):
         stats = tree["obs_stats"]
         var = np.asarray(stats["var"], np.float32)
@@ -211,7 +239,8 @@ def exported_policy(meta: dict, tree: Any, seed_index: int = 0) -> ExportedPolic
         mean = std = clip = None
     info = {"task": meta["task"], "variant": meta["variant"], "nets": meta["nets"],
             "seed_index": seed_index, "seeds": seeds, "seed": meta.get("seed")}
-    return ExportedPolicy(kernels, biases, meta["activation"], mean, std, clip, info)
+    return ExportedPolicy(kernels, biases, meta["activation"], mean, std, clip, info,
+                          adapt_k, adapt_b)
 
 
 def _import_onnx():
@@ -222,7 +251,7 @@ def _import_onnx():
     return onnx
 
 
-def _activation_nodes(helper, name: str, x: str, out: str, i: int, consts: dict) -> list:
+def _activation_nodes(helper, name: str, x: str, out: str, i: int | str, consts: dict) -> list:
     """ONNX nodes computing ``out = activation(x)`` (the formulas of `NUMPY_ACTIVATIONS`)."""
     single = {"relu": "Relu", "tanh": "Tanh", "softplus": "Softplus", "identity": "Identity"}
     if name == "elu":
@@ -269,16 +298,25 @@ def to_onnx(policy: ExportedPolicy):
                   helper.make_node("Clip", ["obs_scaled", "obs_clip_lo", "obs_clip_hi"],
                                    ["obs_normalized"])]
         x = "obs_normalized"
-    n = len(policy.kernels)
-    for i, (k, b) in enumerate(zip(policy.kernels, policy.biases, strict=True)):
-        consts[f"kernel_{i}"], consts[f"bias_{i}"] = k, b
-        last = i == n - 1
-        pre = "action" if last else f"pre_{i}"
-        nodes += [helper.make_node("MatMul", [x, f"kernel_{i}"], [f"matmul_{i}"]),
-                  helper.make_node("Add", [f"matmul_{i}", f"bias_{i}"], [pre])]
-        if not last:
-            nodes += _activation_nodes(helper, policy.activation, pre, f"hidden_{i}", i, consts)
-            x = f"hidden_{i}"
+
+    def chain(x: str, kernels, biases, p: str, out: str) -> None:
+        n = len(kernels)
+        for i, (k, b) in enumerate(zip(kernels, biases, strict=True)):
+            consts[f"{p}kernel_{i}"], consts[f"{p}bias_{i}"] = k, b
+            last = i == n - 1
+            pre = out if last else f"{p}pre_{i}"
+            nodes.extend([helper.make_node("MatMul", [x, f"{p}kernel_{i}"], [f"{p}matmul_{i}"]),
+                          helper.make_node("Add", [f"{p}matmul_{i}", f"{p}bias_{i}"], [pre])])
+            if not last:
+                nodes.extend(_activation_nodes(helper, policy.activation, pre,
+                                               f"{p}hidden_{i}", f"{p}{i}", consts))
+                x = f"{p}hidden_{i}"
+
+    if policy.adapt_kernels:  # latent = adaptation(x); the mean reads concat(x, latent)
+        chain(x, policy.adapt_kernels, policy.adapt_biases, "adapt_", "latent")
+        nodes.append(helper.make_node("Concat", [x, "latent"], ["obs_latent"], axis=-1))
+        x = "obs_latent"
+    chain(x, policy.kernels, policy.biases, "", "action")
     graph = helper.make_graph(
         nodes, "symmrl_policy",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", policy.obs_size])],
