@@ -6,10 +6,9 @@
 # .whl/gpu/ (git-ignored, like .whl/) holds exactly what the machine lacks, so that one
 # carried path brings it: mujoco and mujoco-mjx 3.17.0 (cp312), tyro and its
 # docstring_parser and typeguard, glfw, tensorboardX, trimesh, and brax 0.14.2 with jaxopt
-# and ml_collections (benchmarks/peer_brax.py); ~35 MB. Fill it with `pip download
-# --no-deps --only-binary=:all: --python-version 3.12 --implementation cp --platform
-# manylinux_2_28_x86_64 --platform any -d .whl/gpu NAME==VERSION` and carry [".whl/gpu"];
-# `bash benchmarks/travel_size.sh .whl/gpu` checks the 64 MiB a call may send.
+# and ml_collections (benchmarks/peer_brax.py); ~35 MB. Fill it with `bash
+# benchmarks/gpu_wheels.sh` (pip download for cp312, then the 64 MiB check of
+# benchmarks/travel_size.sh) and carry [".whl/gpu"].
 set -u
 mkdir -p /tmp/site
 shopt -s nullglob  # either folder may be absent; unset again below
