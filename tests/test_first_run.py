@@ -40,6 +40,10 @@ def test_cpu_defaults_are_a_small_first_run():
     # the full run it names is the task's preset (configs/stand_turn.yaml), not the reference
     assert "64 envs" in note and "--config stand_turn" in note and "300,000,000" in note
     assert cfg.ppo.init_std == 0.5
+    # every task names its own preset (the note once said --config stand_turn for all)
+    cfg, _, note = train._parse(["--task", "dribble", "--variant", "eqic"])
+    assert "full run 3000" in note and "--config dribble on a GPU" in note, note
+    assert "stand_turn" not in note
     # a flag keeps its say; the run length follows the given batch
     cfg, _, note = train._parse(["--task", "probe", "--num-envs", "8"])
     assert cfg.ppo.num_envs == 8 and cfg.total_steps == 100 * 8 * 24 and "envs" not in note

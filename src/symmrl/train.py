@@ -304,11 +304,13 @@ def cpu_first_run(base: TrainConfig, flags: argparse.Namespace) -> tuple[TrainCo
                        f"run {base.total_steps:,})")
     if flags.checkpoint_every is None:
         changed.append(f"checkpoint every {cfg.checkpoint_every} updates")
+    task = getattr(flags, "task", None) or base.task
+    preset = f"--config {task}" if task in _presets() else "a preset (--config NAME)"
     note = None
     if changed:
         note = ("no GPU found: small first-run defaults on this CPU: " + ", ".join(changed)
-                + ". The full run: --config stand_turn on a GPU (pip install "
-                "'symmrl[cuda12]'), or set these flags.")
+                + f". The full run: {preset} on a GPU (pip install 'symmrl[cuda12]'), or "
+                "set these flags.")
     return cfg, note
 
 
