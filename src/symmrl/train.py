@@ -72,11 +72,12 @@ as the previous call's rate fits into this, so signals are answered about this s
 CPU_FIRST_RUN = {"num_envs": 64, "updates": 100, "checkpoint_every": 50}
 """Defaults on a CPU when no --config / --resume is given: a few minutes, not days."""
 
-COMPILE_SECONDS = {("cpu", "probe"): 10, ("cpu", None): 45, ("gpu", None): 60,
-                   (None, None): 30}
+COMPILE_SECONDS = {("cpu", "probe"): 10, ("cpu", "dribble"): 80, ("cpu", None): 45,
+                   ("gpu", None): 60, (None, None): 30}
 """Rough first-time compile times of one training program, s (2-core CPU; H100): the
 legged tasks take 45-55 s on the CPU (stand_turn 45, door 55 with one core each for two
-runs, session 16), 60-100 s on a GPU; the probe task ~10 s."""
+runs, session 16), dribble 78 s (its CPU first run, session 17; 110 s on one core), 60-100 s
+on a GPU; the probe task ~10 s."""
 
 # Fields a resumed run may change; anything else would make it a different run.
 RESUMABLE = ("total_steps", "progress", "checkpoint_every", "keep_checkpoints",
