@@ -93,10 +93,12 @@ def load(name: str) -> dict[str, np.ndarray]:
     return out
 
 
-def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0) -> float:
+def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0,
+            of_max: float = 0.0) -> float:
     """Asserts every array stored in ``tests/golden/<name>`` is reproduced (to ``rtol``,
-    ``atol``; both 0: bit for bit, NaN where it was NaN); returns the largest absolute
-    error. With ``SYMMRL_WRITE_GOLDEN=<name>`` in the environment it (re)writes the file
+    ``atol``, and ``of_max`` times the array's largest magnitude, e.g. float32 rounding
+    grown over a trajectory; all 0: bit for bit, NaN where it was NaN); returns the
+    largest absolute error. With ``SYMMRL_WRITE_GOLDEN=<name>`` in the environment it (re)writes the file
     from ``got`` instead (`pack`-ed): only for a change meant to change the numbers."""
     if os.environ.get("SYMMRL_WRITE_GOLDEN") == name:
         np.savez_compressed(os.path.join(GOLDEN, name), **pack(got))
@@ -108,8 +110,9 @@ def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0) -> float
     for k, b in want.items():
         a = np.asarray(got[k])
         assert a.shape == b.shape and a.dtype == b.dtype, (k, a.shape, b.shape, a.dtype, b.dtype)
-        if np.issubdtype(b.dtype, np.inexact) and (rtol or atol):
-            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, err_msg=k)
+        if np.issubdtype(b.dtype, np.inexact) and (rtol or atol or of_max):
+            scale = float(np.nanmax(np.abs(b), initial=0.0))
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol + of_max * scale, err_msg=k)
         else:
             np.testing.assert_array_equal(a, b, err_msg=k)
         if np.issubdtype(b.dtype, np.inexact):

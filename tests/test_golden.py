@@ -51,9 +51,13 @@ def test_stand_turn_float64_trajectory_is_golden(tmp_path):
 
 
 def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
-    # bit-identical on this machine; 1e-5 leaves room for another CPU's rounding
+    # bit-identical on the recording machine. On an AVX2-only CPU (session 17) XLA's
+    # rounding differs: after 50 steps every array is within 7.4e-6 of its largest
+    # magnitude (qacc_warmstart 7.2e-3 of 980, qvel 6.1e-5 of 10.3), while elementwise
+    # relative errors of small entries reach 2e-3; so the bound is 3e-5 of each array's
+    # scale. A change of the physics or the task moves them by far more.
     golden_record.compare(golden_record.pure(pure, pure_reset, pure_step),
-                          "stand_turn_f32_pure.npz", rtol=1e-5, atol=1e-5)
+                          "stand_turn_f32_pure.npz", of_max=3e-5)
 
 
 @pytest.mark.slow

@@ -156,9 +156,13 @@ THRESHOLD = 20.0  # out of a maximum of 50 (reward <= 1 per step, 50-step episod
 @pytest.mark.parametrize("case", [pytest.param(c, marks=PROBE_GROUP) if c == "ppo" else c
                                   for c in golden_record.PROBE_CASES])
 def test_variant_solves_probe(case):
-    """Each variant learns the probe task, and its parameters after 10 and 60 updates are
-    the golden ones (tests/golden/probe_train.npz, recorded before the legged-robot
-    layer was built; bit-identical on this machine, 1e-5 leaves room for another CPU)."""
+    """Each variant learns the probe task, and its parameters after 10 updates are the
+    golden ones (tests/golden/probe_train.npz, recorded before the legged-robot layer was
+    built). On the recording machine they are bit-identical after 10 and after 60
+    updates. On another CPU (an AVX2-only EPYC, session 17) the last-bit differences of
+    XLA's CPU code are 1.6e-6 at most after 10 updates, and 50 more updates of training
+    amplify them to 2-4e-2, so only the 10-update record is compared, to 1e-5; a change
+    of the update's logic moves those parameters by far more."""
     t0 = time.time()
     returns, states = golden_record.probe_run(case)
     first, last = float(np.nanmean(returns[:3])), float(np.nanmean(returns[-5:]))
@@ -168,10 +172,10 @@ def test_variant_solves_probe(case):
     assert last > THRESHOLD, (first, last)
     want = np.load(os.path.join(os.path.dirname(__file__), "golden", "probe_train.npz"))
     got = golden_record.probe_record(case, states)
-    keys = [k for k in want.files if k.startswith(f"{case}.")]
+    keys = [k for k in want.files if k.startswith(f"{case}.10.")]
     assert keys and set(keys) <= set(got)
     for k in keys:
-        np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-6, err_msg=k)
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-5, err_msg=k)
     print(f"{case}: golden max abs error "
           f"{max(float(np.abs(got[k] - want[k]).max()) for k in keys):.3g}")
 
