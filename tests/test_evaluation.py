@@ -11,7 +11,7 @@ import pytest
 
 from symmrl.envs import stand_turn_eval
 from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
-from symmrl.evaluation import collect, evaluate_protocol
+from symmrl.evaluation import TrainEvaluator, collect, evaluate_protocol
 
 
 class _S(NamedTuple):
@@ -185,6 +185,60 @@ def test_train_evaluator_logs_eval_columns(tmp_path):
     filled = [int(r["update"]) for r in rows if r["eval/all/return"] != ""]
     assert filled == [1, 4], filled  # the first host call, then every 4 updates
     assert float(rows[3]["eval/all/return"]) > 0
+
+
+def test_precompiled_evaluation_gives_the_same_numbers():
+    """`TrainEvaluator.precompile` (what training runs beside its own compile) compiles
+    each condition from shapes alone, for two seeds (the seed axis stripped), and the
+    evaluation then gives exactly the numbers of the lazily compiled one."""
+    import dataclasses
+
+    from symmrl.envs import make, registry
+    from symmrl.ppo.config import PPOConfig
+    from symmrl.ppo.train import Trainer
+
+    proto = dataclasses.replace(registry.protocol("probe"),
+                                conditions=lambda s, run: {"a": {}, "b": {"episode_length": 30}})
+    cfg = PPOConfig(num_envs=8, num_steps=4, num_minibatches=2, num_epochs=1,
+                    actor_hidden=(8,), critic_hidden=(8,))
+    trainer = Trainer(make("probe", num_envs=8), cfg, "ppo")
+    state = trainer.init_seeds(0, 2)
+    make_env = lambda cond: make("probe", num_envs=4, **cond)
+    new = lambda: TrainEvaluator(proto, make_env, trainer.policy_fn, every=1, seeds=2, envs=4)
+    lazy, pre = new(), new()
+    shapes = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype),
+                          (state.params, state.obs_stats))
+    pre.precompile(*shapes)
+    assert not pre.first and len(pre._compiled) == 2
+    assert all(isinstance(fn, jax.stages.Compiled) for _, fn in pre._compiled.values())
+    want, got = lazy(state.params, state.obs_stats), pre(state.params, state.obs_stats)
+    assert set(got) == set(want) and "eval/b/return" in got
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    assert not np.array_equal(got["eval/a/return"], got["eval/b/return"])  # 50 vs 30 steps
+
+
+def test_training_with_the_evaluation_precompiled_logs_the_same(tmp_path, monkeypatch, capsys):
+    """With the evaluation compiled beside the training program (the default on a GPU;
+    forced here), a run's metrics.csv is the same as with the lazy compile."""
+    from symmrl import train
+
+    runs = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv(train.PRECOMPILE_EVAL_ENV, flag)
+        argv = ["--task", "probe", "--variant", "ppo", "--config", "configs/probe.yaml",
+                "--total-steps", str(64 * 24 * 3), "--out", str(tmp_path), "--name", flag,
+                "--no-progress", "--updates-per-call", "1", "--eval-every", "2",
+                "--eval-envs", "8", "--checkpoint-every", "0", "--compile-cache", ""]
+        assert train.main(argv) == 0
+        out = capsys.readouterr().out
+        assert ("evaluation compiled (1 condition (all) x 8 envs" in out) == (flag == "1"), out
+        text = (tmp_path / flag / "metrics.csv").read_text().splitlines()
+        fields = text[0].split(",")
+        keep = [i for i, f in enumerate(fields) if f.startswith(("eval/", "episode/"))]
+        runs[flag] = [{fields[i]: row.split(",")[i] for i in keep} for row in text[1:]]
+    assert runs["0"] == runs["1"]
+    assert [r["eval/all/return"] != "" for r in runs["1"]] == [True, True, False]
 
 
 def test_every_headline_names_a_metric_of_its_protocol():

@@ -20,6 +20,7 @@ symmrl.eval`` and the evaluation during training (`TrainEvaluator`) both use it.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -29,7 +30,8 @@ import numpy as np
 
 from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
 
-__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "settle_seconds"]
+__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "precompile_protocol",
+           "settle_seconds"]
 
 
 def settle_seconds(settings: Any) -> float:
@@ -147,23 +149,12 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
       those of the protocol's ``combine``.
     """
     settings = protocol.settings() if settings is None else settings
-    settle = settle_seconds(settings)
     compiled = {} if compiled is None else compiled
     idx = {k: i for i, k in enumerate(protocol.metrics)}
     per: dict[str, list[dict[str, float]]] = {}
     for name, overrides in protocol.conditions(settings, run or {}).items():
-        ck = (name, episodes, discard, settle, step_progress is not None)
-        if ck not in compiled:  # the env and its collector, built once per condition
-            env = make_env(overrides)
-            dt = float(getattr(env.unwrapped, "dt", 1.0))
-            steps = int(round(settle / dt)) if dt > 0 else 0
-            report = None if step_progress is None else _step_reporter(
-                step_progress, name, discard + episodes)
-            compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps, report=report:
-                                        collect(env, policy, p, k, metrics=protocol.metrics,
-                                                episodes=episodes, discard=discard,
-                                                settle_steps=steps, report=report)))
-        dt, run_condition = compiled[ck]
+        dt, run_condition = _collector(protocol, make_env, policy, name, overrides, settings,
+                                       episodes, discard, step_progress, compiled)
         per[name] = []
         for s in range(seeds):
             rec = jax.device_get(run_condition(_seed_params(params, seeds, s),
@@ -185,6 +176,66 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
             for row, ms in rows.items():
                 per.setdefault(row, []).append(ms)
     return {"per_seed": per, "summary": {n: _summarise(ms) for n, ms in per.items()}}
+
+
+def _collector(protocol: EvalProtocol, make_env: Callable, policy: Callable, name: str,
+               overrides: Mapping[str, Any], settings: Any, episodes: int, discard: int,
+               step_progress: Callable[[str], None] | None, compiled: dict) -> tuple:
+    """``(dt, jitted collect)`` of one condition: its env and collector, built once and
+    kept in ``compiled`` (`precompile_protocol` swaps in the compiled executable)."""
+    settle = settle_seconds(settings)
+    ck = (name, episodes, discard, settle, step_progress is not None)
+    if ck not in compiled:
+        env = make_env(overrides)
+        dt = float(getattr(env.unwrapped, "dt", 1.0))
+        steps = int(round(settle / dt)) if dt > 0 else 0
+        report = None if step_progress is None else _step_reporter(
+            step_progress, name, discard + episodes)
+        compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps, report=report:
+                                    collect(env, policy, p, k, metrics=protocol.metrics,
+                                            episodes=episodes, discard=discard,
+                                            settle_steps=steps, report=report)))
+    return compiled[ck]
+
+
+def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Callable,
+                        params: Any, *, settings: Any = None,
+                        run: Mapping[str, Any] | None = None, episodes: int = 10,
+                        discard: int = 1, compiled: dict) -> None:
+    """Compiles every condition's collector ahead of its first `evaluate_protocol` call
+    with the same arguments, into ``compiled``. ``params``: one seed's parameters, or
+    their ``jax.ShapeDtypeStruct`` s (only shapes and dtypes are used). Each condition
+    compiles in its own thread: XLA compiles one program on one core, and the
+    conditions' programs are independent."""
+    settings = protocol.settings() if settings is None else settings
+    key = jax.ShapeDtypeStruct((2,), jnp.uint32)  # jax.random.PRNGKey's
+    jobs = []
+    for name, overrides in protocol.conditions(settings, run or {}).items():
+        dt, fn = _collector(protocol, make_env, policy, name, overrides, settings, episodes,
+                            discard, None, compiled)
+        if isinstance(fn, jax.stages.Compiled):
+            continue
+        jobs.append((name, dt, fn.lower(params, key)))  # tracing holds the GIL: in turn
+    ck = lambda name: (name, episodes, discard, settle_seconds(settings), False)
+    out: dict[str, Any] = {}
+
+    def compile_one(name, lowered):
+        try:
+            out[name] = lowered.compile()
+        except BaseException as e:  # re-raised below
+            out[name] = e
+
+    threads = [threading.Thread(target=compile_one, args=(name, lowered), daemon=True,
+                                name=f"symmrl-eval-compile-{name}")
+               for name, _, lowered in jobs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for name, dt, _ in jobs:
+        if isinstance(out[name], BaseException):
+            raise out[name]
+        compiled[ck(name)] = (dt, out[name])
 
 
 def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:
@@ -250,6 +301,22 @@ class TrainEvaluator:
     def due(self, before: int, after: int) -> bool:
         """Whether an evaluation falls in updates ``before + 1 .. after``."""
         return self.every > 0 and after // self.every > before // self.every
+
+    def precompile(self, params: Any, obs_stats: Any) -> None:
+        """Compiles every condition's rollout for parameters shaped like these (arrays or
+        ``jax.ShapeDtypeStruct`` s, with the seed axis when ``seeds > 1``), so that the
+        first evaluation only runs. `symmrl.train` calls it in a thread while the
+        training program compiles."""
+        one = lambda x: jax.ShapeDtypeStruct(x.shape[1:] if self.seeds > 1 else x.shape,
+                                             x.dtype)
+        precompile_protocol(self.protocol, self.make_env, self.policy,
+                            jax.tree.map(one, (params, obs_stats)), settings=self.settings,
+                            run=self.run, episodes=self.episodes, discard=self.discard,
+                            compiled=self._compiled)
+
+    def forget_compiled(self) -> None:
+        """Drops the compiled rollouts (the next evaluation builds them again)."""
+        self._compiled.clear()
 
     def __call__(self, params: Any, obs_stats: Any) -> dict[str, np.ndarray]:
         """``{"eval/<condition>/<metric>": [seeds]}`` for the given parameters."""

@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import math
 import os
 import shutil
 import signal
@@ -496,6 +497,55 @@ def _say(text: str) -> None:
         pass
 
 
+PRECOMPILE_EVAL_ENV = "SYMMRL_EVAL_PRECOMPILE"
+"""``1`` / ``0`` forces `precompile_eval` on / off (tests; a CPU with many cores)."""
+
+
+def precompile_eval(platform: str) -> bool:
+    """Whether the evaluation's rollouts compile in threads beside the training program:
+    on an accelerator, whose host cores are idle while XLA compiles (door: 4 conditions
+    and the training program at once); not on a CPU, where they share the cores that
+    training compiles and runs on (2-core CPU, door, 16 envs, no compile cache: the first
+    evaluation was done 289 s after the start with it, 290 s without).
+    `PRECOMPILE_EVAL_ENV` overrides it."""
+    forced = os.environ.get(PRECOMPILE_EVAL_ENV)
+    if forced in ("0", "1"):
+        return forced == "1"
+    return platform != "cpu"
+
+
+def _shapes(tree: Any) -> Any:
+    """The ``jax.ShapeDtypeStruct`` s of a tree of arrays (what compiling needs)."""
+    import jax
+
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
+
+
+class _Background:
+    """``fn(*args)`` started in a daemon thread; `result` waits for it and re-raises."""
+
+    def __init__(self, fn: Any, *args: Any):
+        self._out: dict[str, Any] = {}
+        t0 = time.monotonic()
+
+        def target():
+            try:
+                self._out["value"] = fn(*args)
+            except BaseException as e:  # re-raised by result()
+                self._out["error"] = e
+            self.seconds = time.monotonic() - t0
+
+        self.seconds = math.nan
+        self._thread = threading.Thread(target=target, name="symmrl-background", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        self._thread.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out.get("value")
+
+
 def _in_thread(fn: Any) -> Any:
     """``fn()`` run in a worker thread while the main thread waits in short, interruptible
     steps, so signal handlers run during a long compile or XLA call."""
@@ -648,9 +698,24 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 log.write(f"compiling (≈{estimate} s; {cached}) ...")
                 stop.busy = f"compiling (≈{estimate} s)"
                 t0 = time.monotonic()
+                # on a GPU the evaluation's rollouts compile meanwhile, each in a thread
+                pre = (_Background(evaluator.precompile, _shapes(state.params),
+                                   _shapes(state.obs_stats))
+                       if evaluator and precompile_eval(platform) else None)
                 step = compiled[key] = _in_thread(
                     lambda: loop.lower(state, np.int32(1)).compile())
                 log.write(f"compiled in {time.monotonic() - t0:.1f} s")
+                if pre is not None:
+                    stop.busy = "the evaluation's compile"
+                    try:
+                        _in_thread(pre.result)
+                        log.write(f"evaluation compiled ({evaluator.describe()}) in "
+                                  f"{pre.seconds:.1f} s, beside the training program")
+                    except Exception as e:  # the first evaluation compiles it instead
+                        evaluator.forget_compiled()
+                        log.write(f"warning: compiling the evaluation beside training "
+                                  f"failed ({type(e).__name__}: {e}); it compiles at the "
+                                  "first evaluation instead")
             log.restart_clock()  # the first call's steps/s leaves the compile out
         per_update = None
         while u < total and stop.signal is None:
