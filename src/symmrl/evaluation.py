@@ -178,13 +178,19 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
     return {"per_seed": per, "summary": {n: _summarise(ms) for n, ms in per.items()}}
 
 
+def _collector_key(name: str, settings: Any, episodes: int, discard: int,
+                   progress: bool) -> tuple:
+    """The key of a condition's collector in a ``compiled`` cache."""
+    return (name, episodes, discard, settle_seconds(settings), progress)
+
+
 def _collector(protocol: EvalProtocol, make_env: Callable, policy: Callable, name: str,
                overrides: Mapping[str, Any], settings: Any, episodes: int, discard: int,
                step_progress: Callable[[str], None] | None, compiled: dict) -> tuple:
     """``(dt, jitted collect)`` of one condition: its env and collector, built once and
     kept in ``compiled`` (`precompile_protocol` swaps in the compiled executable)."""
     settle = settle_seconds(settings)
-    ck = (name, episodes, discard, settle, step_progress is not None)
+    ck = _collector_key(name, settings, episodes, discard, step_progress is not None)
     if ck not in compiled:
         env = make_env(overrides)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
@@ -216,7 +222,6 @@ def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Call
         if isinstance(fn, jax.stages.Compiled):
             continue
         jobs.append((name, dt, fn.lower(params, key)))  # tracing holds the GIL: in turn
-    ck = lambda name: (name, episodes, discard, settle_seconds(settings), False)
     out: dict[str, Any] = {}
 
     def compile_one(name, lowered):
@@ -235,7 +240,7 @@ def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Call
     for name, dt, _ in jobs:
         if isinstance(out[name], BaseException):
             raise out[name]
-        compiled[ck(name)] = (dt, out[name])
+        compiled[_collector_key(name, settings, episodes, discard, False)] = (dt, out[name])
 
 
 def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:

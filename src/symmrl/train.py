@@ -514,56 +514,38 @@ def precompile_eval(platform: str) -> bool:
     return platform != "cpu"
 
 
-def _shapes(tree: Any) -> Any:
-    """The ``jax.ShapeDtypeStruct`` s of a tree of arrays (what compiling needs)."""
-    import jax
-
-    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
-
-
 class _Background:
-    """``fn(*args)`` started in a daemon thread; `result` waits for it and re-raises."""
+    """``fn(*args)`` started in a daemon thread; `result` waits for it in short,
+    interruptible steps (signal handlers run meanwhile) and re-raises its exception.
+    ``seconds``: how long ``fn`` ran (NaN until it ends)."""
 
-    def __init__(self, fn: Any, *args: Any):
+    def __init__(self, fn: Any, *args: Any, name: str = "symmrl-background"):
         self._out: dict[str, Any] = {}
+        self.seconds = math.nan
         t0 = time.monotonic()
 
         def target():
             try:
                 self._out["value"] = fn(*args)
-            except BaseException as e:  # re-raised by result()
+            except BaseException as e:  # re-raised in the caller's thread
                 self._out["error"] = e
             self.seconds = time.monotonic() - t0
 
-        self.seconds = math.nan
-        self._thread = threading.Thread(target=target, name="symmrl-background", daemon=True)
+        self._thread = threading.Thread(target=target, name=name, daemon=True)
         self._thread.start()
 
     def result(self) -> Any:
-        self._thread.join()
+        while self._thread.is_alive():
+            self._thread.join(0.2)
         if "error" in self._out:
             raise self._out["error"]
-        return self._out.get("value")
+        return self._out["value"]
 
 
 def _in_thread(fn: Any) -> Any:
     """``fn()`` run in a worker thread while the main thread waits in short, interruptible
     steps, so signal handlers run during a long compile or XLA call."""
-    out: dict[str, Any] = {}
-
-    def target():
-        try:
-            out["value"] = fn()
-        except BaseException as e:  # re-raised in the caller's thread
-            out["error"] = e
-
-    t = threading.Thread(target=target, name="symmrl-train-wait", daemon=True)
-    t.start()
-    while t.is_alive():
-        t.join(0.2)
-    if "error" in out:
-        raise out["error"]
-    return out["value"]
+    return _Background(fn, name="symmrl-train-wait").result()
 
 
 def compile_estimate(task: str, platform: str) -> int:
@@ -699,8 +681,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 stop.busy = f"compiling (≈{estimate} s)"
                 t0 = time.monotonic()
                 # on a GPU the evaluation's rollouts compile meanwhile, each in a thread
-                pre = (_Background(evaluator.precompile, _shapes(state.params),
-                                   _shapes(state.obs_stats))
+                pre = (_Background(evaluator.precompile, state.params, state.obs_stats)
                        if evaluator and precompile_eval(platform) else None)
                 step = compiled[key] = _in_thread(
                     lambda: loop.lower(state, np.int32(1)).compile())
@@ -708,7 +689,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 if pre is not None:
                     stop.busy = "the evaluation's compile"
                     try:
-                        _in_thread(pre.result)
+                        pre.result()
                         log.write(f"evaluation compiled ({evaluator.describe()}) in "
                                   f"{pre.seconds:.1f} s, beside the training program")
                     except Exception as e:  # the first evaluation compiles it instead
