@@ -6,10 +6,11 @@ MJX jit on 2 CPU cores costs ~15-45 s per distinct function, so the pure stand_t
 xdist worker: group "door_step").
 
 JAX's persistent compilation cache is on for the session, in a fresh temporary directory
-(so CI's first run and any later run see the same empty cache): a program compiled twice
-in one session, as the CLIs' programs are (every `train.main` builds its own `Trainer`),
-or by two `Trainer`s of one config, is compiled once and loaded the second time (the
-cache key is the program, not the Python function). Subprocesses do not inherit it.
+that the xdist workers share (so CI's first run and any later run see the same empty
+cache): a program compiled twice in one session, in one worker or both, as the CLIs'
+programs are (every `train.main` builds its own `Trainer`), or by two `Trainer`s of one
+config, is compiled once and loaded the second time (the cache key is the program, not
+the Python function). Subprocesses do not inherit it.
 """
 
 import atexit
@@ -17,16 +18,38 @@ import os
 import shutil
 import tempfile
 
-import jax
+# The suite compiles without XLA's backend optimisations (LLVM -O0, no expensive passes):
+# it is compile-bound, and this cuts its time by a quarter on 2 CPU cores (764 -> 564 s,
+# benchmarks.md "Test-suite time"). Set before JAX is imported (it reads the variable
+# once), and in the environment so that the CLI subprocesses the tests start inherit it.
+# The programs are the same; their float32 rounding differs in the last bits, so the
+# goldens that a trajectory or training amplifies have an ``*.O0.npz`` twin
+# (tests/golden_record.py `path`). SYMMRL_TEST_XLA_OPTIMIZE=1 runs the suite optimised
+# (against the original goldens).
+if os.environ.get("SYMMRL_TEST_XLA_OPTIMIZE", "0") != "1":
+    os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
+
+import jax  # noqa: E402
 import pytest
+
+if os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") == "1":  # also if JAX came first
+    jax.config.update("jax_disable_most_optimizations", True)
 
 from symmrl import compile_cache
 
 # Set before the first compile: JAX decides once per process whether the cache is used.
 # SYMMRL_TEST_COMPILE_CACHE=0 leaves it off (to time the suite without it).
+# One directory for the session's processes: pytest's (the first to load this file, with
+# -n 0 the only one) makes it and removes it at exit, and xdist's workers, started after,
+# inherit its path, so a program one worker compiled loads in the other. (Without
+# ``jax_compilation_cache_max_size`` JAX writes entries unlocked; a read of an entry being
+# written fails to decode, and JAX then warns and compiles it.)
 if os.environ.get("SYMMRL_TEST_COMPILE_CACHE", "1") != "0":
-    _CACHE_DIR = tempfile.mkdtemp(prefix="symmrl-test-jax-cache-")
-    atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
+    _CACHE_DIR = os.environ.get("_SYMMRL_TEST_CACHE_DIR")
+    if not _CACHE_DIR or not os.path.isdir(_CACHE_DIR):
+        _CACHE_DIR = tempfile.mkdtemp(prefix="symmrl-test-jax-cache-")
+        os.environ["_SYMMRL_TEST_CACHE_DIR"] = _CACHE_DIR
+        atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
     jax.config.update("jax_compilation_cache_dir", _CACHE_DIR)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 

@@ -24,7 +24,11 @@
 `compare` checks a record against a committed file. The committed files under
 ``tests/golden/`` were written by this script before the legged-robot layer was built
 (issue 14: stand_turn, probe) and before the tasks' shared code moved into that layer
-(door, slope, dribble, and the ``*_vec`` files).
+(door, slope, dribble, and the ``*_vec`` files). The ``*.O0.npz`` twins were recorded in
+session 18 by the code that reproduced those files (commit 9cb1c97), compiled without
+XLA's backend optimisations as the test suite now compiles (tests/conftest.py, `path`):
+``stand_turn_f32_pure``, ``door``, ``probe_train`` (the 10-update records) and
+``slope_vec``, whose unoptimised float32 rounding grows past their tolerances.
 """
 
 from __future__ import annotations
@@ -80,9 +84,30 @@ def pack(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
+def unoptimized() -> bool:
+    """Whether this process compiles without XLA's backend optimisations, as the test
+    suite does (tests/conftest.py; ``JAX_DISABLE_MOST_OPTIMIZATIONS=1``)."""
+    import jax
+
+    return bool(jax.config.read("jax_disable_most_optimizations"))
+
+
+def path(name: str, write: bool = False) -> str:
+    """The file of golden ``name`` for this process's compile mode: unoptimised, its
+    ``<stem>.O0.npz`` twin where one exists (or is being written); else ``name``. A twin
+    exists only where the last-bit rounding of unoptimised code, grown over a trajectory
+    or a training run, exceeds the golden's tolerance; it was recorded by the same code
+    that reproduced ``name`` optimised (the commit that added it says which)."""
+    stem, ext = os.path.splitext(name)
+    twin = f"{stem}.O0{ext}"
+    if unoptimized() and (write or os.path.exists(os.path.join(GOLDEN, twin))):
+        return os.path.join(GOLDEN, twin)
+    return os.path.join(GOLDEN, name)
+
+
 def load(name: str) -> dict[str, np.ndarray]:
-    """The arrays of ``tests/golden/<name>`` (a `pack`-ed file or a plain npz)."""
-    with np.load(os.path.join(GOLDEN, name)) as f:
+    """The arrays of ``tests/golden/<name>`` (a `pack`-ed file or a plain npz; `path`)."""
+    with np.load(path(name)) as f:
         files = {k: f[k] for k in f.files}
     if "manifest" not in files:
         return files
@@ -99,10 +124,12 @@ def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0,
     ``atol``, and ``of_max`` times the array's largest magnitude, e.g. float32 rounding
     grown over a trajectory; all 0: bit for bit, NaN where it was NaN); returns the
     largest absolute error. With ``SYMMRL_WRITE_GOLDEN=<name>`` in the environment it (re)writes the file
-    from ``got`` instead (`pack`-ed): only for a change meant to change the numbers."""
+    (`path`: the ``.O0`` twin when unoptimised) from ``got`` instead (`pack`-ed): only for
+    a change meant to change the numbers, or to add a twin."""
     if os.environ.get("SYMMRL_WRITE_GOLDEN") == name:
-        np.savez_compressed(os.path.join(GOLDEN, name), **pack(got))
-        print(f"wrote {len(got)} arrays to tests/golden/{name}")
+        target = path(name, write=True)
+        np.savez_compressed(target, **pack(got))
+        print(f"wrote {len(got)} arrays to {os.path.relpath(target)}")
         return 0.0
     want = load(name)
     assert set(want) <= set(got), sorted(set(want) - set(got))

@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 _RUN = """
 import sys, jax
 from symmrl import train
@@ -23,6 +25,10 @@ def _run(script, *args):
     return out.stdout
 
 
+# slow since session 18 (~16-38 s on 2 cores: a fresh process compiles a training run),
+# to keep the default suite under CI's 10 minutes; the default suite keeps the CLI's path
+# that turns the cache off (below) and uses the cache itself (tests/conftest.py).
+@pytest.mark.slow
 def test_cache_is_filled(tmp_path):
     cache = tmp_path / "cache"
     stdout = _run(_RUN, str(tmp_path / "runs"), str(cache))

@@ -419,6 +419,7 @@ def test_trajectory_is_golden(env, reset, step):
     of it, and a carry-over agree bit for bit with tests/golden/door.npz
     (`golden_record.task`): the guard of refactors that must not change the numbers."""
     # bit-identical on this machine (max error 0); 1e-5 leaves room for another CPU's
-    # rounding (CI), as the stand_turn float32 golden does
+    # rounding (CI), as the stand_turn float32 golden does. Compiled unoptimised (the
+    # default suite) qvel is 7e-5 off after 10 steps: that mode compares door.O0.npz.
     golden_record.compare(golden_record.task(env, reset, step), "door.npz", rtol=1e-5,
                           atol=1e-5)

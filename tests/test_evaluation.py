@@ -169,24 +169,6 @@ def test_rsi_edge_cases():
     assert math.isnan(rsi(float("nan"), 1.0))
 
 
-def test_train_evaluator_logs_eval_columns(tmp_path):
-    """`--eval-every` runs the protocol during training; its columns are in metrics.csv
-    from the first row, filled on the evaluated updates only."""
-    import csv
-
-    from symmrl import train
-
-    argv = ["--task", "probe", "--variant", "ppo", "--config", "configs/probe.yaml",
-            "--total-steps", str(64 * 24 * 6), "--out", str(tmp_path), "--name", "r",
-            "--no-progress", "--updates-per-call", "1", "--eval-every", "4",
-            "--eval-envs", "8", "--checkpoint-every", "0"]
-    assert train.main(argv) == 0
-    rows = list(csv.DictReader(open(tmp_path / "r" / "metrics.csv")))
-    filled = [int(r["update"]) for r in rows if r["eval/all/return"] != ""]
-    assert filled == [1, 4], filled  # the first host call, then every 4 updates
-    assert float(rows[3]["eval/all/return"]) > 0
-
-
 def test_precompiled_evaluation_gives_the_same_numbers():
     """`TrainEvaluator.precompile` (what training runs beside its own compile) compiles
     each condition from shapes alone, for two seeds (the seed axis stripped), and the
@@ -219,8 +201,11 @@ def test_precompiled_evaluation_gives_the_same_numbers():
 
 
 def test_training_with_the_evaluation_precompiled_logs_the_same(tmp_path, monkeypatch, capsys):
-    """With the evaluation compiled beside the training program (the default on a GPU;
-    forced here), a run's metrics.csv is the same as with the lazy compile."""
+    """`--eval-every` runs the protocol during training; its columns are in metrics.csv
+    from the first row, filled on the evaluated updates only (the first host call, then
+    every 2 updates). With the evaluation compiled beside the training program (the
+    default on a GPU; forced here), a run's metrics.csv is the same as with the lazy
+    compile."""
     from symmrl import train
 
     runs = {}
@@ -239,6 +224,7 @@ def test_training_with_the_evaluation_precompiled_logs_the_same(tmp_path, monkey
         runs[flag] = [{fields[i]: row.split(",")[i] for i in keep} for row in text[1:]]
     assert runs["0"] == runs["1"]
     assert [r["eval/all/return"] != "" for r in runs["1"]] == [True, True, False]
+    assert float(runs["1"][1]["eval/all/return"]) > 0
 
 
 def test_every_headline_names_a_metric_of_its_protocol():

@@ -5,15 +5,18 @@
   noise and pushes on, auto-resets, command resampling, 50 steps of fixed
   pseudo-random actions. Every observation, reward, done flag and metric, qpos, qvel,
   the final info and the mirror image of the final state (stepped once) agree with
-  ``tests/golden/stand_turn_f64.npz`` to 1e-12.
+  ``tests/golden/stand_turn_f64.npz`` to 1e-9 of each array's scale (bit for bit on
+  the recording machine; 1.2e-10 apart on another CPU).
 * float32 pure stand_turn (default suite; the session's compiled ``pure_step``): the
-  same records without DR, plus a `carry_over`, against ``stand_turn_f32_pure.npz``.
+  same records without DR, plus a `carry_over`, against ``stand_turn_f32_pure.npz``
+  (its ``.O0`` twin when compiled unoptimised, as the suite is: `golden_record.path`).
 * The probe training runs of ``tests/test_ppo.py`` check their parameters against
   ``probe_train.npz`` there (no extra compile).
 * door, slope, dribble in the full wrapper stack (slow, ~30 s each on 2 cores: one
   batched step compile each): 2 envs, DR, obs noise and pushes on, auto-resets every 4
   steps at the latest, 2 stacked frames, 205 steps (past the reward curriculum's first
-  update), bit for bit against ``tests/golden/<task>_vec.npz``. Their pure envs' goldens
+  update), against ``tests/golden/<task>_vec.npz`` to 1e-4 of each array's scale plus
+  1e-5 (bit for bit on the recording machine). Their pure envs' goldens
   are in tests/test_door.py, test_slope.py and test_dribble.py (default suite, on those
   modules' compiled functions).
 
@@ -47,7 +50,10 @@ def test_stand_turn_float64_trajectory_is_golden(tmp_path):
     got = dict(np.load(out))
     np.testing.assert_array_equal(got["obs"], got["critic_obs"][..., :got["obs"].shape[-1]])
     assert got["terminated"].any() and got["truncated"].any()  # both kinds of reset happen
-    golden_record.compare(got, "stand_turn_f64.npz", rtol=1e-12, atol=1e-12)
+    # bit-identical on the recording machine. On an AVX2-only CPU (session 18) 1.2e-10
+    # apart (4.9e-12 relative), and 1.3e-12 compiled unoptimised (the suite's default)
+    # there: 1e-9 of each array's largest magnitude leaves room for both.
+    golden_record.compare(got, "stand_turn_f64.npz", of_max=1e-9)
 
 
 def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
@@ -63,4 +69,10 @@ def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
 @pytest.mark.slow
 @pytest.mark.parametrize("task", ["door", "slope", "dribble"])
 def test_task_in_the_wrapper_stack_is_golden(task):
-    assert golden_record.compare(golden_record.vec(task), f"{task}_vec.npz") == 0.0
+    # bit-identical on the recording machine. On an AVX2-only CPU (session 18), after 205
+    # steps, door, slope and dribble are 2.8e-6, 6.2e-5 and 4.3e-7 apart (optimised; of a
+    # small array, slope's feet_slip reward, 7.4e-7 of 3.2e-3): 1e-4 of each array's
+    # largest magnitude plus 1e-5 (the pure float32 golden allows 3e-5 after 50 steps).
+    # Compiled unoptimised, slope's observations grow 3e-4 apart (0.475 against 0.4751),
+    # so it has an .O0 twin.
+    golden_record.compare(golden_record.vec(task), f"{task}_vec.npz", of_max=1e-4, atol=1e-5)

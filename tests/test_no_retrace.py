@@ -25,7 +25,7 @@ def _assert_same(before, after):
 @pytest.mark.parametrize("task", ["stand_turn", "probe"])
 def test_vec_env_step_keeps_avals(task):
     env = E.make(task, num_envs=2)
-    state = env.reset(jax.random.PRNGKey(0))
+    state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))  # reset's avals, no compile
     action = jax.numpy.zeros((2, env.action_size))
     _assert_same(_avals(state), _avals(jax.eval_shape(env.step, state, action)))
 
@@ -34,7 +34,7 @@ def test_ppo_runner_keeps_avals():
     cfg = PPOConfig(num_envs=4, num_steps=2, num_minibatches=2, num_epochs=1,
                     actor_hidden=(8,), critic_hidden=(8,))
     trainer = Trainer(E.make("stand_turn", num_envs=4), cfg, "aug")
-    state = trainer.init_seeds(0, 1)
+    state = jax.eval_shape(lambda: trainer.init_seeds(0, 1))
     out, _ = jax.eval_shape(trainer.runner(1), state)
     _assert_same(_avals(state), _avals(out))
 

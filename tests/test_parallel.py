@@ -52,7 +52,11 @@ def _run(seeds: int) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("seeds", [1, pytest.param(2, marks=pytest.mark.slow)])
+# slow (since session 18; ~25-30 s on 2 cores: a subprocess compiles the update for 1 and
+# for 4 devices) to keep the default suite under CI's 10 minutes; the default suite keeps
+# the device-count checks below. Run it after a change to symmrl.ppo.parallel.
+@pytest.mark.slow
+@pytest.mark.parametrize("seeds", [1, 2])
 def test_four_devices_match_one(seeds):
     r = _run(seeds)
     assert r["devices"] == 4  # the env batch really is split over 4 devices

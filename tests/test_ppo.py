@@ -4,7 +4,6 @@ variant solves the probe task, and the mirror variant is ppo plus rsl_rl's mirro
 
 import dataclasses
 import functools
-import os
 import time
 
 import golden_record  # tests/golden_record.py (tests/ is on sys.path under pytest)
@@ -153,8 +152,15 @@ session compile cache) when they share a worker."""
 THRESHOLD = 20.0  # out of a maximum of 50 (reward <= 1 per step, 50-step episodes)
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=PROBE_GROUP) if c == "ppo" else c
-                                  for c in golden_record.PROBE_CASES])
+def _probe_case(case):
+    """ppo shares its programs with the mirror tests (`PROBE_GROUP`); aug's self-normalised
+    weights are `slow` (their surrogate: tests/test_losses.py; their no-op property:
+    `test_augmentation_is_a_noop_...[self-normalised]`)."""
+    marks = {"ppo": PROBE_GROUP, "aug-self-normalised": pytest.mark.slow}.get(case, ())
+    return pytest.param(case, marks=marks)
+
+
+@pytest.mark.parametrize("case", [_probe_case(c) for c in golden_record.PROBE_CASES])
 def test_variant_solves_probe(case):
     """Each variant learns the probe task, and its parameters after 10 updates are the
     golden ones (tests/golden/probe_train.npz, recorded before the legged-robot layer was
@@ -162,7 +168,10 @@ def test_variant_solves_probe(case):
     updates. On another CPU (an AVX2-only EPYC, session 17) the last-bit differences of
     XLA's CPU code are 1.6e-6 at most after 10 updates, and 50 more updates of training
     amplify them to 2-4e-2, so only the 10-update record is compared, to 1e-5; a change
-    of the update's logic moves those parameters by far more."""
+    of the update's logic moves those parameters by far more. Compiled unoptimised (the
+    default suite) aug differs from the optimised record by up to 2.4e-4 after 10 updates,
+    so the suite compares against ``probe_train.O0.npz``, recorded unoptimised by the code
+    that reproduced ``probe_train.npz`` optimised (`golden_record.path`)."""
     t0 = time.time()
     returns, states = golden_record.probe_run(case)
     first, last = float(np.nanmean(returns[:3])), float(np.nanmean(returns[-5:]))
@@ -170,9 +179,9 @@ def test_variant_solves_probe(case):
           f"{time.time() - t0:.0f} s")
     assert first < 10.0, first  # the initial (random) policy
     assert last > THRESHOLD, (first, last)
-    want = np.load(os.path.join(os.path.dirname(__file__), "golden", "probe_train.npz"))
+    want = golden_record.load("probe_train.npz")  # its .O0 twin in the default suite
     got = golden_record.probe_record(case, states)
-    keys = [k for k in want.files if k.startswith(f"{case}.10.")]
+    keys = [k for k in want if k.startswith(f"{case}.10.")]
     assert keys and set(keys) <= set(got)
     for k in keys:
         np.testing.assert_allclose(got[k], want[k], rtol=1e-5, atol=1e-5, err_msg=k)
@@ -296,18 +305,18 @@ def test_mirror_loss_is_zero_for_eqic_and_shrinks_under_its_gradient_for_an_mlp(
     assert last < first / 10, (first, last)
 
 
-def _probe_train(variant, mirror_loss_coef=None):
+def _probe_train(variant, mirror_loss_coef=None, calls=golden_record.PROBE_CALLS):
     """Trains on the probe task as `golden_record.probe_run` does (64 envs, (32, 32) nets,
-    seed 0, 6 calls of 10 updates; the same programs for ppo). Returns a dict of host
-    copies: the initial params, the state and metrics after the first call, the final
-    state, the per-update returns, and the trainer."""
+    seed 0, `calls` calls of 10 updates, 6 by default; the same programs for ppo). Returns
+    a dict of host copies: the initial params, the state and metrics after the first call,
+    the final state, the per-update returns, and the trainer."""
     overrides = {} if mirror_loss_coef is None else {"mirror_loss_coef": mirror_loss_coef}
     cfg = PPOConfig(num_envs=64, num_steps=24, learning_rate=1e-3, actor_hidden=(32, 32),
                     critic_hidden=(32, 32), **overrides)
     tr = Trainer(make("probe", num_envs=cfg.num_envs), cfg, variant)
     st, run, returns = tr.init_seeds(0, 1), tr.runner(golden_record.PROBE_UPDATES_PER_CALL), []
     out = {"trainer": tr, "init": jax.device_get(st.params)}
-    for call in range(golden_record.PROBE_CALLS):
+    for call in range(calls):
         st, m = run(st)  # the runner donates its input state: keep host copies
         returns.append(np.asarray(m["episode/return"]))
         if call == 0:
@@ -330,7 +339,7 @@ def _leaves(tree):
 def test_mirror_with_zero_coefficient_is_ppo_bit_for_bit(probe_train):
     """mirror with mirror_loss_coef = 0 gives ppo's parameters exactly after the first
     call (10 updates): the variant is ppo plus the term, which it computes and logs."""
-    ppo, zero = probe_train("ppo"), probe_train("mirror", 0.0)
+    ppo, zero = probe_train("ppo", calls=1), probe_train("mirror", 0.0, calls=1)
     assert "loss/mirror" not in ppo["first_metrics"]
     assert float(zero["first_metrics"]["loss/mirror"].min()) > 1e-3
     got, want = _leaves(zero["first"].params), _leaves(ppo["first"].params)
@@ -353,6 +362,8 @@ def _equivariance_error(tr, st):
 
 
 @PROBE_GROUP
+@pytest.mark.slow  # ~20 s on 2 cores (since session 18: CI's 10 minutes); the default
+# suite keeps the variant's definition (above) and its loss (test_mirror_loss_is_zero_...)
 def test_mirror_variant_solves_probe_and_is_more_equivariant_than_ppo(probe_train):
     """--variant mirror (default coefficient) learns the probe task, and its final policy's
     equivariance error is below ppo's at the same seed and steps (measured, seed 0: 0.31

@@ -73,7 +73,7 @@ def test_torch_init_and_output_scale_shrink_the_initial_means(kind):
     for wi, scale in (("lecun", 1.0), ("torch", 1.0), ("torch", 0.01)):
         ac = make_actor_critic(kind, SYM, (512, 256, 128), (16,), weight_init=wi,
                                actor_out_scale=scale)
-        m, _ = ac.actor_apply(ac.init(jax.random.PRNGKey(0))["actor"], _x())
+        m, _ = jax.jit(lambda k: ac.actor_apply(ac.init(k)["actor"], _x()))(jax.random.PRNGKey(0))
         spread[wi, scale] = float(m.std(0).mean())
     assert 0.35 < spread["lecun", 1.0] < 0.8, spread
     assert 0.04 < spread["torch", 1.0] < 0.15, spread

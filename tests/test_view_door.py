@@ -5,9 +5,9 @@ The default tests run `view_rollout.rollout` as a Python loop over the session's
 pure door step (tests/conftest.py; the left-door env's step is the same program, so the
 session's persistent compilation cache loads it), each side a batch of one, with a
 small policy of random parameters on the pure env's observation: an equivariant one
-(eqic) drives both sides into mirror-image episodes, a plain MLP (ppo) does not. The
-command's own program (`view.record`, a jitted scan of the two batched envs with
-auto-reset) is slow-marked.
+(eqic) drives both sides into mirror-image episodes, a plain MLP (ppo) does not (these
+three are slow-marked, `RECORDED`). The command's own program (`view.record`, a jitted
+scan of the two batched envs with auto-reset) is slow-marked.
 """
 
 import math
@@ -64,6 +64,13 @@ def sides(door_env, door_reset, door_step):
                                  _BatchOfOne(left, jax.jit(left.reset), jax.jit(left.step)))
 
 
+RECORDED = pytest.mark.slow
+"""The tests of `recorded` (~30 s on 2 cores: the left env's reset and step trace and
+load, 2 x 2 x 15 host-loop steps) are `slow` since session 18, to keep the default suite
+under CI's 10 minutes; the default suite keeps the door view's scene, twin env and
+marks, and the door's mirrored rollouts (tests/test_door.py)."""
+
+
 def _policy(kind, symmetry, seed):
     ac = make_actor_critic(kind, symmetry, (32, 32), (16,))
     params = jax.jit(ac.init)(jax.random.PRNGKey(seed))["actor"]  # eager: ~3x the time
@@ -86,6 +93,7 @@ def recorded(sides):
     return out
 
 
+@RECORDED
 def test_the_left_episode_is_a_left_door_episode(door_env, recorded):
     rec = recorded["equivariant"]
     assert rec.qpos.shape == (STEPS, 2, door_env.mj_model.nq) and rec.names == ("right", "left")
@@ -98,6 +106,7 @@ def test_the_left_episode_is_a_left_door_episode(door_env, recorded):
     assert not rec.done.any(), "an episode ended: the pure step does not reset"
 
 
+@RECORDED
 def test_plot_series_are_both_sides_and_equal_only_for_an_equivariant_policy(
         door_env, recorded):
     gaps = {}
@@ -134,6 +143,7 @@ def test_marks_are_the_success_rule(door_env):
     np.testing.assert_array_equal(dr.success(t, x, angle), [True, False, True, False, False])
 
 
+@RECORDED
 def test_plot_and_rrd_hold_both_sides(door_env, recorded, tmp_path):
     rec = recorded["mlp"]
     png = tmp_path / "door.png"
