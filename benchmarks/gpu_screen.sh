@@ -12,7 +12,9 @@
 # tree, so a later call on the same machine finds the runs. PACK_CHECKPOINTS=1 also packs
 # each run's checkpoints into $OUT/ckpt_NAME.tgz, so that the run can resume on a fresh
 # machine: unpack it into the run folder from screen.tgz, carry that folder and point RUNS
-# at its parent. A file comes back only up to 16 MiB: with the default
+# at its parent (the archive comes in 15 MiB parts, ckpt_NAME.tgz.part-aa, -ab, ...:
+# `cat ckpt_NAME.tgz.part-* | tar xzf - -C RUN_DIR`). A file comes back only up to 16 MiB:
+# with the default
 # `--checkpoint-physics integration` one 8192-env stand_turn checkpoint is ~20 MB before
 # compression, so keep `--keep-checkpoints 1` and check `ls -l $OUT`. EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
@@ -30,7 +32,10 @@ pack() {
   [ "${PACK_CHECKPOINTS:-0}" = 1 ] || return 0
   for d in "${dirs[@]}"; do  # again only after a new checkpoint (it renames into the dir)
     f="$out/ckpt_$(basename "$d").tgz"
-    [ -d "$d/checkpoints" ] && [ ! "$f" -nt "$d/checkpoints" ] && tar czf "$f" -C "$d" checkpoints
+    [ -d "$d/checkpoints" ] && [ ! "$f.part-aa" -nt "$d/checkpoints" ] || continue
+    # in parts of 15 MiB: a file over 16 MiB does not come back (door, 8192 envs: over)
+    rm -f "$f".part-*
+    tar czf - -C "$d" checkpoints | split -b 15M - "$f.part-"
   done
   return 0
 }

@@ -30,10 +30,20 @@ if os.environ.get("SYMMRL_TEST_XLA_OPTIMIZE", "0") != "1":
     os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
 
 import jax  # noqa: E402
+import jaxlib  # noqa: E402
 import pytest
 
 if os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") == "1":  # also if JAX came first
     jax.config.update("jax_disable_most_optimizations", True)
+    # XLA's CPU fusion emitters compile MJX steps ~40 % slower than the loop emitters
+    # (door's mirrored-rollout test: 49-50 s against 26-30 s of its compile and run, 2
+    # cores, jaxlib 0.10.2). XLA reads XLA_FLAGS when its first backend starts (after this,
+    # with symmrl's own flag), and refuses a flag it does not know, so only on the jaxlib
+    # this was measured on.
+    if jaxlib.__version__.startswith("0.10.") and "fusion_emitters" not in os.environ.get(
+            "XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + " --xla_cpu_use_fusion_emitters=false").strip()
 
 from symmrl import compile_cache
 

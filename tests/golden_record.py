@@ -27,8 +27,10 @@
 (door, slope, dribble, and the ``*_vec`` files). The ``*.O0.npz`` twins were recorded in
 session 18 by the code that reproduced those files (commit 9cb1c97), compiled without
 XLA's backend optimisations as the test suite now compiles (tests/conftest.py, `path`):
-``stand_turn_f32_pure``, ``door``, ``probe_train`` (the 10-update records) and
-``slope_vec``, whose unoptimised float32 rounding grows past their tolerances.
+``stand_turn_f32_pure``, ``door``, ``slope``, ``probe_train`` (the 10-update records)
+and ``slope_vec``, whose unoptimised float32 rounding grows past their tolerances
+(door, slope, probe_train and slope_vec re-recorded once the suite also turned XLA's CPU
+fusion emitters off).
 """
 
 from __future__ import annotations
@@ -86,7 +88,8 @@ def pack(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def unoptimized() -> bool:
     """Whether this process compiles without XLA's backend optimisations, as the test
-    suite does (tests/conftest.py; ``JAX_DISABLE_MOST_OPTIMIZATIONS=1``)."""
+    suite does (tests/conftest.py: ``JAX_DISABLE_MOST_OPTIMIZATIONS=1``, and on jaxlib
+    0.10 ``--xla_cpu_use_fusion_emitters=false``; the twins are of that pair)."""
     import jax
 
     return bool(jax.config.read("jax_disable_most_optimizations"))

@@ -71,7 +71,9 @@ def test_reset_draws_tiles_and_mirrors_them():
     assert abs(np.corrcoef(inner_tiles, rest[inner.reshape(-1)])[0, 1]) < 0.3  # independent
     no_border = dr.Dribble(dataclasses.replace(env.config, border=False))
     free = np.asarray(jax.jit(no_border.reset)(jax.random.PRNGKey(0)).info["tiles"])
-    np.testing.assert_array_equal(free[inner.reshape(-1)], inner_tiles)  # the same draws
+    # the same draws: to float32 rounding (the two programs may fuse lo + u * (hi - lo)
+    # differently; 1 ulp apart with XLA's CPU fusion emitters off); other draws differ by ~1
+    np.testing.assert_allclose(free[inner.reshape(-1)], inner_tiles, rtol=1e-6, atol=0)
     assert 0.7 <= free.min() and (free != 3.0).all()
     assert float(s.info["ground_friction"]) == tiles[220]
     ball = s.data.qpos[env.ball_qpos:env.ball_qpos + 2]
