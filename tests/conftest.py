@@ -18,32 +18,41 @@ import os
 import shutil
 import tempfile
 
-# The suite compiles without XLA's backend optimisations (LLVM -O0, no expensive passes):
-# it is compile-bound, and this cuts its time by a quarter on 2 CPU cores (764 -> 564 s,
-# benchmarks.md "Test-suite time"). Set before JAX is imported (it reads the variable
-# once), and in the environment so that the CLI subprocesses the tests start inherit it.
-# The programs are the same; their float32 rounding differs in the last bits, so the
-# goldens that a trajectory or training amplifies have an ``*.O0.npz`` twin
-# (tests/golden_record.py `path`). SYMMRL_TEST_XLA_OPTIMIZE=1 runs the suite optimised
-# (against the original goldens).
-if os.environ.get("SYMMRL_TEST_XLA_OPTIMIZE", "0") != "1":
+# The suite compiles without XLA's backend optimisations (LLVM -O0, no expensive passes)
+# and, on jaxlib 0.10, with XLA's CPU loop emitters instead of its fusion emitters: it is
+# compile-bound, and this cuts its time by almost half on 2 CPU cores (764 -> 431 s,
+# benchmarks.md "Test-suite time"). The programs are the same; their float32 rounding
+# differs in the last bits, so the goldens that a trajectory or training amplifies have an
+# ``*.O0.npz`` twin recorded in exactly this mode (tests/golden_record.py `path`).
+# The mode is one value, ``SYMMRL_TEST_COMPILE_MODE`` (golden_record.COMPILE_MODE_ENV),
+# set here before JAX is imported (it reads its variables once) and in the environment, so
+# that the CLI subprocesses the tests start inherit the mode and `path` reads it:
+# * "O0": ``JAX_DISABLE_MOST_OPTIMIZATIONS=1`` and ``--xla_cpu_use_fusion_emitters=false``
+#   (the twins' mode); only on jaxlib 0.10.x, where the flag was measured (XLA aborts on a
+#   flag it does not know, and a jaxlib without it would round differently from the twins);
+# * "optimized": JAX's defaults, against the original goldens: on any other jaxlib, or with
+#   SYMMRL_TEST_XLA_OPTIMIZE=1.
+import importlib.metadata  # noqa: E402
+
+import golden_record  # noqa: E402
+
+_MODE = ("O0" if os.environ.get("SYMMRL_TEST_XLA_OPTIMIZE", "0") != "1"
+         and importlib.metadata.version("jaxlib").startswith("0.10.") else "optimized")
+os.environ[golden_record.COMPILE_MODE_ENV] = _MODE
+if _MODE == "O0":
     os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
-
-import jax  # noqa: E402
-import jaxlib  # noqa: E402
-import pytest
-
-if os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") == "1":  # also if JAX came first
-    jax.config.update("jax_disable_most_optimizations", True)
-    # XLA's CPU fusion emitters compile MJX steps ~40 % slower than the loop emitters
-    # (door's mirrored-rollout test: 49-50 s against 26-30 s of its compile and run, 2
-    # cores, jaxlib 0.10.2). XLA reads XLA_FLAGS when its first backend starts (after this,
-    # with symmrl's own flag), and refuses a flag it does not know, so only on the jaxlib
-    # this was measured on.
-    if jaxlib.__version__.startswith("0.10.") and "fusion_emitters" not in os.environ.get(
-            "XLA_FLAGS", ""):
+    if "fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
+        # XLA reads XLA_FLAGS when its first backend starts (after this, with symmrl's own
+        # flag). Loop emitters: door's mirrored-rollout test 26-30 s against 49-50 s of its
+        # compile and run (2 cores, jaxlib 0.10.2).
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
                                    + " --xla_cpu_use_fusion_emitters=false").strip()
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+if _MODE == "O0":  # also if JAX was imported before this file
+    jax.config.update("jax_disable_most_optimizations", True)
 
 from symmrl import compile_cache
 

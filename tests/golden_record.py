@@ -86,13 +86,15 @@ def pack(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def unoptimized() -> bool:
-    """Whether this process compiles without XLA's backend optimisations, as the test
-    suite does (tests/conftest.py: ``JAX_DISABLE_MOST_OPTIMIZATIONS=1``, and on jaxlib
-    0.10 ``--xla_cpu_use_fusion_emitters=false``; the twins are of that pair)."""
-    import jax
+COMPILE_MODE_ENV = "SYMMRL_TEST_COMPILE_MODE"
 
-    return bool(jax.config.read("jax_disable_most_optimizations"))
+
+def unoptimized() -> bool:
+    """Whether this process compiles in the mode the ``.O0`` twins were recorded in: the
+    test suite's default, set by tests/conftest.py in ``SYMMRL_TEST_COMPILE_MODE`` ("O0":
+    ``JAX_DISABLE_MOST_OPTIMIZATIONS=1`` and ``--xla_cpu_use_fusion_emitters=false`` on
+    jaxlib 0.10). Anything else, this script run on its own included, is optimised."""
+    return os.environ.get(COMPILE_MODE_ENV) == "O0"
 
 
 def path(name: str, write: bool = False) -> str:

@@ -20,7 +20,6 @@ symmrl.eval`` and the evaluation during training (`TrainEvaluator`) both use it.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -28,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from symmrl._threads import Background
 from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
 
 __all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "precompile_protocol",
@@ -222,25 +222,10 @@ def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Call
         if isinstance(fn, jax.stages.Compiled):
             continue
         jobs.append((name, dt, fn.lower(params, key)))  # tracing holds the GIL: in turn
-    out: dict[str, Any] = {}
-
-    def compile_one(name, lowered):
-        try:
-            out[name] = lowered.compile()
-        except BaseException as e:  # re-raised below
-            out[name] = e
-
-    threads = [threading.Thread(target=compile_one, args=(name, lowered), daemon=True,
-                                name=f"symmrl-eval-compile-{name}")
-               for name, _, lowered in jobs]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for name, dt, _ in jobs:
-        if isinstance(out[name], BaseException):
-            raise out[name]
-        compiled[_collector_key(name, settings, episodes, discard, False)] = (dt, out[name])
+    running = [(name, dt, Background(lowered.compile, name=f"symmrl-eval-compile-{name}"))
+               for name, dt, lowered in jobs]
+    for name, dt, job in running:
+        compiled[_collector_key(name, settings, episodes, discard, False)] = (dt, job.result())
 
 
 def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:

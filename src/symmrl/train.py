@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
-import math
 import os
 import shutil
 import signal
@@ -55,6 +54,7 @@ import tyro
 import yaml
 
 from symmrl import assets, cli, compile_cache
+from symmrl._threads import Background, in_thread
 from symmrl.config import merge_overrides
 from symmrl.ppo.config import PPOConfig, TrainConfig, from_dict, to_dict
 
@@ -514,38 +514,10 @@ def precompile_eval(platform: str) -> bool:
     return platform != "cpu"
 
 
-class _Background:
-    """``fn(*args)`` started in a daemon thread; `result` waits for it in short,
-    interruptible steps (signal handlers run meanwhile) and re-raises its exception.
-    ``seconds``: how long ``fn`` ran (NaN until it ends)."""
-
-    def __init__(self, fn: Any, *args: Any, name: str = "symmrl-background"):
-        self._out: dict[str, Any] = {}
-        self.seconds = math.nan
-        t0 = time.monotonic()
-
-        def target():
-            try:
-                self._out["value"] = fn(*args)
-            except BaseException as e:  # re-raised in the caller's thread
-                self._out["error"] = e
-            self.seconds = time.monotonic() - t0
-
-        self._thread = threading.Thread(target=target, name=name, daemon=True)
-        self._thread.start()
-
-    def result(self) -> Any:
-        while self._thread.is_alive():
-            self._thread.join(0.2)
-        if "error" in self._out:
-            raise self._out["error"]
-        return self._out["value"]
-
-
 def _in_thread(fn: Any) -> Any:
     """``fn()`` run in a worker thread while the main thread waits in short, interruptible
     steps, so signal handlers run during a long compile or XLA call."""
-    return _Background(fn, name="symmrl-train-wait").result()
+    return in_thread(fn, name="symmrl-train-wait")
 
 
 def compile_estimate(task: str, platform: str) -> int:
@@ -681,7 +653,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 stop.busy = f"compiling (≈{estimate} s)"
                 t0 = time.monotonic()
                 # on a GPU the evaluation's rollouts compile meanwhile, each in a thread
-                pre = (_Background(evaluator.precompile, state.params, state.obs_stats)
+                pre = (Background(evaluator.precompile, state.params, state.obs_stats)
                        if evaluator and precompile_eval(platform) else None)
                 step = compiled[key] = _in_thread(
                     lambda: loop.lower(state, np.int32(1)).compile())
