@@ -14,9 +14,12 @@ the Python function). Subprocesses do not inherit it.
 """
 
 import atexit
+import importlib.metadata
 import os
 import shutil
 import tempfile
+
+import golden_record
 
 # The suite compiles without XLA's backend optimisations (LLVM -O0, no expensive passes)
 # and, on jaxlib 0.10, with XLA's CPU loop emitters instead of its fusion emitters: it is
@@ -32,10 +35,6 @@ import tempfile
 #   flag it does not know, and a jaxlib without it would round differently from the twins);
 # * "optimized": JAX's defaults, against the original goldens: on any other jaxlib, or with
 #   SYMMRL_TEST_XLA_OPTIMIZE=1.
-import importlib.metadata  # noqa: E402
-
-import golden_record  # noqa: E402
-
 _MODE = ("O0" if os.environ.get("SYMMRL_TEST_XLA_OPTIMIZE", "0") != "1"
          and importlib.metadata.version("jaxlib").startswith("0.10.") else "optimized")
 os.environ[golden_record.COMPILE_MODE_ENV] = _MODE
@@ -54,7 +53,7 @@ import pytest  # noqa: E402
 if _MODE == "O0":  # also if JAX was imported before this file
     jax.config.update("jax_disable_most_optimizations", True)
 
-from symmrl import compile_cache
+from symmrl import compile_cache  # noqa: E402
 
 # Set before the first compile: JAX decides once per process whether the cache is used.
 # SYMMRL_TEST_COMPILE_CACHE=0 leaves it off (to time the suite without it).

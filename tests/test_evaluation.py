@@ -206,11 +206,11 @@ def test_training_with_the_evaluation_precompiled_logs_the_same(tmp_path, monkey
     every 2 updates). With the evaluation compiled beside the training program (the
     default on a GPU; forced here), a run's metrics.csv is the same as with the lazy
     compile."""
-    from symmrl import train
+    from symmrl import evaluation, train
 
     runs = {}
     for flag in ("0", "1"):
-        monkeypatch.setenv(train.PRECOMPILE_EVAL_ENV, flag)
+        monkeypatch.setenv(evaluation.PRECOMPILE_EVAL_ENV, flag)
         argv = ["--task", "probe", "--variant", "ppo", "--config", "configs/probe.yaml",
                 "--total-steps", str(64 * 24 * 3), "--out", str(tmp_path), "--name", flag,
                 "--no-progress", "--updates-per-call", "1", "--eval-every", "2",

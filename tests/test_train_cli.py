@@ -193,6 +193,24 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     np.testing.assert_array_equal(act, policy.apply_fn(env.symmetry)(policy.seed_params(1),
                                                                      obs)[0])
     assert act.shape == (2, env.action_size)
+    # two conditions, compiled side by side first (the GPU default) or lazily: the same
+    import dataclasses
+
+    from symmrl import envs, evaluation
+
+    two = dataclasses.replace(envs.protocol("probe"), conditions=lambda s, run: {
+        "a": {}, "b": {"episode_length": 30}})
+    got = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(envs, "protocol", lambda task: two)
+        for flag in ("0", "1"):
+            mp.setenv(evaluation.PRECOMPILE_EVAL_ENV, flag)
+            assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
+            err = capsys.readouterr().err
+            assert ("2 conditions compiled side by side" in err) == (flag == "1"), err
+            got[flag] = json.loads((run / "eval.json").read_text())["per_seed"]
+    assert set(got["1"]) == {"a", "b"} and got["1"] == got["0"]
+    assert got["1"]["a"] != got["1"]["b"]
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)

@@ -140,7 +140,13 @@ def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
     """Runs the evaluation (``settings``: the protocol's, default its defaults); returns
     the results (NaN kept as float NaN; `to_json` turns it into null)."""
     from symmrl.envs import make, protocol
-    from symmrl.evaluation import evaluate_protocol, settle_seconds
+    from symmrl.evaluation import (
+        evaluate_protocol,
+        precompile_eval,
+        precompile_protocol,
+        seed_params,
+        settle_seconds,
+    )
     from symmrl.ppo.policy_io import load
 
     policy = load(args.run)
@@ -161,11 +167,20 @@ def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
     log(f"evaluating {task} / {policy.meta['variant']}: {len(conditions)} condition(s) x "
         f"{seeds} seed(s); the first compiles (tens of seconds), then each runs "
         f"{size['num_envs']} envs for up to {size['discard'] + size['episodes']} episode(s)")
+    step_progress = lambda line: log(f"    [{time.monotonic() - t0:.0f} s] {line}")
+    compiled: dict = {}
+    if len(conditions) > 1 and precompile_eval(jax.default_backend()):
+        precompile_protocol(proto, make_env, act, seed_params(policy.tree, seeds, 0),
+                            settings=settings, run=overrides, episodes=size["episodes"],
+                            discard=size["discard"], step_progress=step_progress,
+                            compiled=compiled)
+        log(f"  [{time.monotonic() - t0:.0f} s] {len(conditions)} conditions compiled "
+            f"side by side")
     res = evaluate_protocol(
         proto, make_env, act, policy.tree, settings=settings, run=overrides, seeds=seeds,
         episodes=size["episodes"], discard=size["discard"], seed=args.seed,
         progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"),
-        step_progress=lambda line: log(f"    [{time.monotonic() - t0:.0f} s] {line}"))
+        step_progress=step_progress, compiled=compiled)
     return {"task": task, "variant": policy.meta["variant"], "seeds": seeds,
             "settings": {**dataclasses.asdict(args), **size, **dataclasses.asdict(settings),
                          "settle_s": settle_seconds(settings)},

@@ -20,6 +20,7 @@ symmrl.eval`` and the evaluation during training (`TrainEvaluator`) both use it.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -30,8 +31,8 @@ import numpy as np
 from symmrl._threads import Background
 from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
 
-__all__ = ["TrainEvaluator", "collect", "evaluate_protocol", "precompile_protocol",
-           "settle_seconds"]
+__all__ = ["PRECOMPILE_EVAL_ENV", "TrainEvaluator", "collect", "evaluate_protocol",
+           "precompile_eval", "precompile_protocol", "seed_params", "settle_seconds"]
 
 
 def settle_seconds(settings: Any) -> float:
@@ -116,8 +117,27 @@ def collect(env: Any, policy: Callable, params: Any, key: jax.Array, *, metrics:
     return rec
 
 
-def _seed_params(params: Any, seeds: int, s: int) -> Any:
+def seed_params(params: Any, seeds: int, s: int) -> Any:
+    """Seed ``s``'s parameters of a tree with a leading seed axis (``seeds > 1``)."""
     return jax.tree.map(lambda x: x[s], params) if seeds > 1 else params
+
+
+PRECOMPILE_EVAL_ENV = "SYMMRL_EVAL_PRECOMPILE"
+"""``1`` / ``0`` forces `precompile_eval` on / off (tests; a CPU with many cores)."""
+
+
+def precompile_eval(platform: str) -> bool:
+    """Whether the evaluation's conditions compile in threads side by side (in training,
+    also beside the training program; in `symmrl.eval`, before the first runs): on an
+    accelerator, whose host cores are idle while XLA compiles (door: 4 conditions and the
+    training program at once); not on a CPU, where they share the cores that
+    training compiles and runs on (2-core CPU, door, 16 envs, no compile cache: the first
+    evaluation was done 289 s after the start with it, 290 s without).
+    `PRECOMPILE_EVAL_ENV` overrides it."""
+    forced = os.environ.get(PRECOMPILE_EVAL_ENV)
+    if forced in ("0", "1"):
+        return forced == "1"
+    return platform != "cpu"
 
 
 def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, Any]], Any],
@@ -157,7 +177,7 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
                                        episodes, discard, step_progress, compiled)
         per[name] = []
         for s in range(seeds):
-            rec = jax.device_get(run_condition(_seed_params(params, seeds, s),
+            rec = jax.device_get(run_condition(seed_params(params, seeds, s),
                                                jax.random.PRNGKey(seed + s)))
             out = protocol.reduce(settings, rec, idx, dt)
             per[name].append(out)
@@ -207,25 +227,27 @@ def _collector(protocol: EvalProtocol, make_env: Callable, policy: Callable, nam
 def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Callable,
                         params: Any, *, settings: Any = None,
                         run: Mapping[str, Any] | None = None, episodes: int = 10,
-                        discard: int = 1, compiled: dict) -> None:
+                        discard: int = 1, step_progress: Callable[[str], None] | None = None,
+                        compiled: dict) -> None:
     """Compiles every condition's collector ahead of its first `evaluate_protocol` call
-    with the same arguments, into ``compiled``. ``params``: one seed's parameters, or
-    their ``jax.ShapeDtypeStruct`` s (only shapes and dtypes are used). Each condition
-    compiles in its own thread: XLA compiles one program on one core, and the
-    conditions' programs are independent."""
+    with the same arguments (``step_progress`` included: given or not), into
+    ``compiled``. ``params``: one seed's parameters, or their ``jax.ShapeDtypeStruct`` s
+    (only shapes and dtypes are used). Each condition compiles in its own thread: XLA
+    compiles one program on one core, and the conditions' programs are independent."""
     settings = protocol.settings() if settings is None else settings
     key = jax.ShapeDtypeStruct((2,), jnp.uint32)  # jax.random.PRNGKey's
     jobs = []
     for name, overrides in protocol.conditions(settings, run or {}).items():
         dt, fn = _collector(protocol, make_env, policy, name, overrides, settings, episodes,
-                            discard, None, compiled)
+                            discard, step_progress, compiled)
         if isinstance(fn, jax.stages.Compiled):
             continue
         jobs.append((name, dt, fn.lower(params, key)))  # tracing holds the GIL: in turn
     running = [(name, dt, Background(lowered.compile, name=f"symmrl-eval-compile-{name}"))
                for name, dt, lowered in jobs]
     for name, dt, job in running:
-        compiled[_collector_key(name, settings, episodes, discard, False)] = (dt, job.result())
+        compiled[_collector_key(name, settings, episodes, discard,
+                                step_progress is not None)] = (dt, job.result())
 
 
 def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:

@@ -497,23 +497,6 @@ def _say(text: str) -> None:
         pass
 
 
-PRECOMPILE_EVAL_ENV = "SYMMRL_EVAL_PRECOMPILE"
-"""``1`` / ``0`` forces `precompile_eval` on / off (tests; a CPU with many cores)."""
-
-
-def precompile_eval(platform: str) -> bool:
-    """Whether the evaluation's rollouts compile in threads beside the training program:
-    on an accelerator, whose host cores are idle while XLA compiles (door: 4 conditions
-    and the training program at once); not on a CPU, where they share the cores that
-    training compiles and runs on (2-core CPU, door, 16 envs, no compile cache: the first
-    evaluation was done 289 s after the start with it, 290 s without).
-    `PRECOMPILE_EVAL_ENV` overrides it."""
-    forced = os.environ.get(PRECOMPILE_EVAL_ENV)
-    if forced in ("0", "1"):
-        return forced == "1"
-    return platform != "cpu"
-
-
 def _in_thread(fn: Any) -> Any:
     """``fn()`` run in a worker thread while the main thread waits in short, interruptible
     steps, so signal handlers run during a long compile or XLA call."""
@@ -597,6 +580,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
         cannot be used (resume); see `claim_run_dir`.
       TrainingDiverged: non-finite parameters.
     """
+    from symmrl.evaluation import precompile_eval
     from symmrl.ppo import parallel, policy_io
     from symmrl.ppo.checkpoint import Checkpointer
     from symmrl.ppo.logging import RunLogger
