@@ -175,14 +175,31 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     assert os.path.exists(run / "policy" / "policy.yaml")
     assert glob.glob(str(run / "tb" / "events*"))
     capsys.readouterr()
-    assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
-    cap = capsys.readouterr()
-    assert "return" in cap.out
-    assert "the first compiles" in cap.err and "all seed 1:" in cap.err  # progress lines
-    text = (run / "eval.json").read_text()
-    assert "NaN" not in text  # strict JSON: null where a metric cannot be computed
-    res = json.loads(text)
-    assert res["summary"]["all"]["return"]["n"] == 2 and res["notes"] == {}
+    # two conditions, compiled side by side first (the GPU default) or each when it first
+    # runs: the same numbers
+    import dataclasses
+
+    from symmrl import envs, evaluation
+
+    two = dataclasses.replace(envs.protocol("probe"), conditions=lambda s, run: {
+        "a": {}, "b": {"episode_length": 30}})
+    got = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(envs, "protocol", lambda task: two)
+        for flag in ("1", "0"):
+            mp.setenv(evaluation.PRECOMPILE_EVAL_ENV, flag)
+            assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
+            cap = capsys.readouterr()
+            assert "return" in cap.out
+            assert "the first compiles" in cap.err and "b seed 1:" in cap.err  # progress
+            assert ("2 conditions compiled side by side" in cap.err) == (flag == "1"), cap.err
+            text = (run / "eval.json").read_text()
+            assert "NaN" not in text  # strict JSON: null where a metric cannot be computed
+            res = json.loads(text)
+            assert res["summary"]["a"]["return"]["n"] == 2 and res["notes"] == {}
+            got[flag] = res["per_seed"]
+    assert set(got["1"]) == {"a", "b"} and got["1"] == got["0"]
+    assert got["1"]["a"] != got["1"]["b"]
     # the saved policy acts as a plain function of the observation (Brax's inference_fn)
     from symmrl.envs import make
     from symmrl.ppo.policy_io import load
@@ -193,24 +210,6 @@ def test_probe_cli_smoke_and_eval(tmp_path, capsys):
     np.testing.assert_array_equal(act, policy.apply_fn(env.symmetry)(policy.seed_params(1),
                                                                      obs)[0])
     assert act.shape == (2, env.action_size)
-    # two conditions, compiled side by side first (the GPU default) or lazily: the same
-    import dataclasses
-
-    from symmrl import envs, evaluation
-
-    two = dataclasses.replace(envs.protocol("probe"), conditions=lambda s, run: {
-        "a": {}, "b": {"episode_length": 30}})
-    got = {}
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(envs, "protocol", lambda task: two)
-        for flag in ("0", "1"):
-            mp.setenv(evaluation.PRECOMPILE_EVAL_ENV, flag)
-            assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1"]) == 0
-            err = capsys.readouterr().err
-            assert ("2 conditions compiled side by side" in err) == (flag == "1"), err
-            got[flag] = json.loads((run / "eval.json").read_text())["per_seed"]
-    assert set(got["1"]) == {"a", "b"} and got["1"] == got["0"]
-    assert got["1"]["a"] != got["1"]["b"]
     # physics/task overrides at evaluation: a bad key names the valid ones
     assert ev.main(["--run", str(run), "--num-envs", "4", "--env", "bogus=1"]) == 2
     assert "bogus" in _flat(capsys.readouterr().err)
