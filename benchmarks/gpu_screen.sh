@@ -16,7 +16,10 @@
 # `cat ckpt_NAME.tgz.part-* | tar xzf - -C RUN_DIR`). A file comes back only up to 16 MiB:
 # with the default
 # `--checkpoint-physics integration` one 8192-env stand_turn checkpoint is ~20 MB before
-# compression, so keep `--keep-checkpoints 1` and check `ls -l $OUT`. EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
+# compression (door: 48 MB), so keep `--keep-checkpoints 1` and check `ls -l $OUT`. To
+# carry a checkpoint back in, next to .whl/gpu (36 MB) and the tree (20 MB) within a call's
+# 64 MiB, use `--checkpoint-physics none` (door: 3.6 MB eqic, 5.9 MB ppo; the envs restart
+# their episodes on resume, as rsl_rl's checkpoints, which keep only model and optimiser). EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
 # With device_setup.sh sourced, every packing also brings JAX's compilation cache back as

@@ -69,6 +69,24 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     assert _rows(full) == _rows(part)
     assert len(_rows(part)) == 4
     assert os.path.exists(os.path.join(part, "policy", "policy.yaml"))
+    # --checkpoint-physics none: the learner and the persistent info (the probe's DR
+    # draws) only; on resume the envs start new episodes, and the learner goes on
+    light_cfg = dataclasses.replace(part_cfg, name="light", checkpoint_physics="none")
+    light = run(light_cfg)
+    ck = Checkpointer(os.path.join(light, "checkpoints"))
+    env_keys = [k for k in ck._saved_shapes(2) if k.startswith(".env_state")]
+    assert env_keys and all(k.startswith(".env_state.info['dr']") for k in env_keys), env_keys
+    fresh = trainer.init_seeds(5, 1)  # the run's seed: the target's envs are its start's
+    got = ck.restore(fresh)
+    want = Checkpointer(os.path.join(full, "checkpoints")).restore(target, step=2)
+    for f in ("params", "opt_state", "obs_stats", "critic_stats", "key", "learning_rate",
+              "update"):
+        _leaves_equal(getattr(got, f), getattr(want, f))
+    _leaves_equal(got.env_state, fresh.env_state)
+    assert not np.array_equal(got.env_state.obs, want.env_state.obs)
+    resumed = run(dataclasses.replace(light_cfg, total_steps=4 * TINY.batch_size), resume=light)
+    rows = _rows(resumed)
+    assert len(rows) == 4 and rows[:2] == _rows(full)[:2] and rows[2:] != _rows(full)[2:]
 
 
 def test_policy_saved_on_other_devices_restores_here(tmp_path):

@@ -610,6 +610,9 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                       yaml.safe_dump(to_dict(cfg), sort_keys=False))
         total = cfg.num_updates
         evaluator = train_evaluator(cfg, trainer)
+        # what `--checkpoint-physics none` keeps of the env state: what survives auto-reset
+        keep_info = tuple(getattr(getattr(trainer.env, "unwrapped", trainer.env),
+                                  "persistent_info", ()))
         if cfg.wandb_project:  # before the TensorBoard writer: W&B patches it
             from symmrl.ppo import wandb_sync
             wb = wandb_sync.start(cfg.wandb_project, run_dir, to_dict(cfg))
@@ -684,7 +687,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 raise TrainingDiverged(msg)
             u += k
             if u == total or (cfg.checkpoint_every and u % cfg.checkpoint_every == 0):
-                ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics)
+                ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics, keep_info)
                 stop.saved = u
             if stop.reason():
                 break
@@ -693,7 +696,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             log.write(f"stopped early ({why}) at update {u}/{total}; continue with "
                       f"--resume {run_dir} (exit code {EXIT_STOPPED})")
         if ckpt.latest_step() != u:
-            ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics)
+            ckpt.save(u, state, to_dict(cfg), cfg.checkpoint_physics, keep_info)
         policy_io.save(os.path.join(run_dir, "policy"), trainer, state,
                        policy_io.policy_meta(cfg, trainer))
     finally:

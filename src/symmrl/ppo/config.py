@@ -30,7 +30,7 @@ PermutationMode = Literal["update", "epoch"]
 StdParam = Literal["log", "raw"]
 WeightInit = Literal["lecun", "torch"]
 AugMode = Literal["minibatch", "reference"]
-CheckpointPhysics = Literal["integration", "full"]
+CheckpointPhysics = Literal["integration", "full", "none"]
 
 
 class VariantSpec(NamedTuple):
@@ -224,8 +224,10 @@ class TrainConfig:
     """How many recent checkpoints to keep."""
     checkpoint_physics: CheckpointPhysics = "integration"
     """What a checkpoint keeps of the envs' physics: integration (MuJoCo's integration
-    state, e.g. 20 MB for 8192 stand_turn envs, and the run resumes bit for bit) or full
-    (every mjx.Data field, 12x larger)."""
+    state, e.g. 20 MB for 8192 stand_turn envs, and the run resumes bit for bit), full
+    (every mjx.Data field, 12x larger) or none (no env state but its persistent info,
+    DR draws and curricula: on resume every env starts a new episode; door, 8192 envs:
+    3.6 MB instead of 48 MB)."""
     time_limit: float = 0.0
     """Wall-clock seconds after which training stops early, saving a checkpoint and the
     policy (--resume continues to total_steps); 0: no limit. SIGTERM / Ctrl-C do the same."""
