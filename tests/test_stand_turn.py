@@ -606,13 +606,24 @@ def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp
     assert "['env_state'].data.xpos" in drop and "['env_state'].data.qpos" not in drop
     assert any("_impl" in p for p in drop)
     sizes = {}
-    for physics in ("integration", "full"):
+    for physics in ("none", "integration", "full"):
         ck = Checkpointer(str(tmp_path / physics), keep=1)
-        ck.save(7, tree, physics=physics)
+        ck.save(7, tree, physics=physics, keep_info=("dr", "shared"))
         assert ck.physics(7) == physics
         got = ck.restore(into)
         ck.close()
         np.testing.assert_array_equal(got["n"], np.arange(3))
+        if physics == "none":  # the target's env state, with the checkpoint's kept info
+            kept = {k: s.info[k] for k in ("dr", "shared")}
+            want = target.replace(info={**target.info, **kept})
+            for a, b in zip(jax.tree.leaves(got["env_state"]), jax.tree.leaves(want),
+                            strict=True):
+                np.testing.assert_array_equal(a, b)
+            assert not np.array_equal(got["env_state"].info["dr"]["friction"],
+                                      target.info["dr"]["friction"])
+            sizes[physics] = sum(os.path.getsize(os.path.join(d, f))
+                                 for d, _, fs in os.walk(tmp_path / physics) for f in fs)
+            continue
         for f in ("qpos", "qvel", "ctrl", "qacc_warmstart", "time"):
             np.testing.assert_array_equal(getattr(got["env_state"].data, f), getattr(s.data, f))
         # derived fields: the checkpoint's (full) or the target's (integration)
@@ -621,7 +632,7 @@ def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp
         np.testing.assert_array_equal(got["env_state"].obs, s.obs)
         sizes[physics] = sum(os.path.getsize(os.path.join(d, f))
                              for d, _, fs in os.walk(tmp_path / physics) for f in fs)
-    assert sizes["integration"] < sizes["full"] / 3, sizes
+    assert sizes["none"] < sizes["integration"] / 2 and sizes["integration"] < sizes["full"] / 3, sizes
     assert "qpos" in INTEGRATION_STATE
-    with pytest.raises(ValueError, match="physics must be one of integration, full"):
+    with pytest.raises(ValueError, match="physics must be one of integration, full, none"):
         Checkpointer(str(tmp_path / "x")).save(1, tree, physics="some")

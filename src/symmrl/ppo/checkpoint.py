@@ -64,8 +64,9 @@ PHYSICS = ("integration", "full", "none")
 each ``mjx.Data``'s integration state, or every field, or no env state but its persistent
 info (the module docstring)."""
 
-ENV_STATE = ".env_state"
-"""The tree path of the env state in a `TrainState` (what ``physics="none"`` leaves out)."""
+ENV_STATE = (".env_state", "['env_state']")
+"""The tree path of the env state in a `TrainState` (or a dict; what ``physics="none"``
+leaves out)."""
 
 INTEGRATION_STATE = frozenset({
     "time", "qpos", "qvel", "act", "history", "qacc_warmstart", "ctrl", "qfrc_applied",
@@ -265,9 +266,9 @@ def _integration_only(packed: dict[str, Any], tree: Any) -> dict[str, Any]:
 def _learner_only(packed: dict[str, Any], keep_info: tuple[str, ...]) -> dict[str, Any]:
     """``packed`` without the env state (`ENV_STATE`) but its ``info[k]`` for ``k`` in
     ``keep_info``."""
-    kept = tuple(f"{ENV_STATE}.info[{k!r}]" for k in keep_info)
+    kept = tuple(f"{e}.info[{k!r}]" for e in ENV_STATE for k in keep_info)
     return {k: v for k, v in packed.items()
-            if not k.startswith(ENV_STATE + ".") or k.startswith(kept)}
+            if not k.startswith(tuple(e + "." for e in ENV_STATE)) or k.startswith(kept)}
 
 
 def _unpack(packed: dict[str, Any], target: Any) -> Any:
