@@ -29,7 +29,14 @@ def _trainers(nets, cfg=TINY):
 
 
 def _loss_and_grad(nets, cfg=TINY):
+    """``((loss, grad) without, (loss, grad) with augmentation)``, one jitted program (the
+    equivariant nets' many small ops compile one by one when run eagerly: the weighted
+    no-op test took 27 s, 7 s jitted, on 2 CPU cores)."""
     plain, aug = _trainers(nets, cfg)
+    return jax.jit(functools.partial(_losses, plain, aug))()
+
+
+def _losses(plain, aug):
     key = jax.random.PRNGKey(0)
     _, k2, k3, k4, k5 = jax.random.split(key, 5)
     st = plain.init_seeds(0, 1)
@@ -48,8 +55,8 @@ def _loss_and_grad(nets, cfg=TINY):
                  advantage=jax.random.normal(k2, (n,)), returns=jax.random.normal(k3, (n,)))
     one = plain.group_batch(old_params, policy, value, flat)
     both = aug.group_batch(old_params, policy, value, flat)
-    f_plain = jax.jit(jax.value_and_grad(lambda p: plain.minibatch_loss(p, policy, value, one)[0]))
-    f_aug = jax.jit(jax.value_and_grad(lambda p: aug.minibatch_loss(p, policy, value, both)[0]))
+    f_plain = jax.value_and_grad(lambda p: plain.minibatch_loss(p, policy, value, one)[0])
+    f_aug = jax.value_and_grad(lambda p: aug.minibatch_loss(p, policy, value, both)[0])
     return f_plain(st.params), f_aug(st.params)
 
 
