@@ -611,8 +611,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
         total = cfg.num_updates
         evaluator = train_evaluator(cfg, trainer)
         # what `--checkpoint-physics none` keeps of the env state: what survives auto-reset
-        keep_info = tuple(getattr(getattr(trainer.env, "unwrapped", trainer.env),
-                                  "persistent_info", ()))
+        keep_info = tuple(trainer.env.persistent_info)
         if cfg.wandb_project:  # before the TensorBoard writer: W&B patches it
             from symmrl.ppo import wandb_sync
             wb = wandb_sync.start(cfg.wandb_project, run_dir, to_dict(cfg))

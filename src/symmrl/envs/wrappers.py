@@ -352,6 +352,9 @@ class VecEnv(_Forwarding):
         self.env = env
         self.num_envs = int(num_envs)
 
+    # what survives an auto-reset (the checkpoints of `--checkpoint-physics none` keep it)
+    persistent_info = property(lambda self: self.env.persistent_info)
+
     def mirror_state(self, state: State) -> State:
         """The mirror image of a batched state (needs the task's ``mirror_state``)."""
         return jax.vmap(self.env.mirror_state)(state)

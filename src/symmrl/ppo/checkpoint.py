@@ -124,12 +124,11 @@ class Checkpointer:
         if physics not in PHYSICS:
             raise ValueError(f"physics must be one of {', '.join(PHYSICS)}, got {physics!r}")
         packed = _pack(state)
+        meta = {"format": FORMAT, "config": config, "physics": physics}
         if physics == "integration":
             packed = _integration_only(packed, state)
         elif physics == "none":
             packed = _learner_only(packed, keep_info)
-        meta = {"format": FORMAT, "config": config, "physics": physics}
-        if physics == "none":
             meta["keep_info"] = list(keep_info)
         self.manager.save(int(step), args=ocp.args.StandardSave(packed), force=True,
                           custom_metadata=meta)
@@ -172,13 +171,13 @@ class Checkpointer:
         saved = self._saved_shapes(int(step))
         legacy = bool(saved) and all(k.isdigit() for k in saved)
         packed_target = _pack_legacy(target) if legacy else _pack(target)
-        physics = "full" if legacy else self.physics(int(step))
+        meta = {} if legacy else self._custom_metadata(int(step))
+        physics = "full" if legacy else meta.get("physics", "full")
         if physics == "integration":
             # the derived fields stay the target's (`mjx.step` redoes them)
             packed_target = _integration_only(packed_target, target)
         elif physics == "none":  # the env state stays the target's, but its kept info
-            keep = tuple(self._custom_metadata(int(step)).get("keep_info", ()))
-            packed_target = _learner_only(packed_target, keep)
+            packed_target = _learner_only(packed_target, tuple(meta.get("keep_info", ())))
         _check_same(saved, packed_target, f"checkpoint {step} in {self.directory}",
                     _legacy_names(target) if legacy else None)
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, packed_target)
