@@ -88,6 +88,14 @@ def pack(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 COMPILE_MODE_ENV = "SYMMRL_TEST_COMPILE_MODE"
 
+WARMSTART_OF_MAX = 3e-4
+"""The bound on ``qacc_warmstart`` arrays, as a fraction of their largest magnitude, when a
+golden is compared to a tolerance. The warm start is the constraint solver's last iterate,
+whose float32 rounding grows with the iterations and depends on the CPU's vector ISA: on an
+AVX-512 CPU (session 20) the stand_turn float32 and door trajectories were 3.9e-5 and 3e-7
+of that magnitude off at one entry, against 7.4e-6 on AVX2 (session 17), while qpos, qvel,
+observations and rewards stayed within their goldens' tolerances, which still apply to them."""
+
 
 def unoptimized() -> bool:
     """Whether this process compiles in the mode the ``.O0`` twins were recorded in: the
@@ -144,7 +152,8 @@ def compare(got: dict, name: str, rtol: float = 0.0, atol: float = 0.0,
         assert a.shape == b.shape and a.dtype == b.dtype, (k, a.shape, b.shape, a.dtype, b.dtype)
         if np.issubdtype(b.dtype, np.inexact) and (rtol or atol or of_max):
             scale = float(np.nanmax(np.abs(b), initial=0.0))
-            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol + of_max * scale, err_msg=k)
+            frac = max(of_max, WARMSTART_OF_MAX) if k.endswith("qacc_warmstart") else of_max
+            np.testing.assert_allclose(a, b, rtol=rtol, atol=atol + frac * scale, err_msg=k)
         else:
             np.testing.assert_array_equal(a, b, err_msg=k)
         if np.issubdtype(b.dtype, np.inexact):

@@ -17,6 +17,7 @@ import pytest
 
 from symmrl import eval as ev
 from symmrl import train
+from symmrl._threads import in_thread
 from symmrl.ppo import logging as rlog
 from symmrl.ppo.config import PPOConfig, TrainConfig
 
@@ -193,7 +194,7 @@ def test_signal_handlers_run_during_a_long_call_and_a_second_exits_at_once(monke
 
         threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
         t0 = time.monotonic()
-        during = train._in_thread(work)
+        during = in_thread(work)
         assert during == "SIGINT" and time.monotonic() - t0 < 5
         assert stop.reason() == "SIGINT" and exits == []
         stop.saved = 7

@@ -61,7 +61,8 @@ def test_stand_turn_float32_pure_is_golden(pure, pure_reset, pure_step):
     # rounding differs: after 50 steps every array is within 7.4e-6 of its largest
     # magnitude (qacc_warmstart 7.2e-3 of 980, qvel 6.1e-5 of 10.3), while elementwise
     # relative errors of small entries reach 2e-3; so the bound is 3e-5 of each array's
-    # scale. A change of the physics or the task moves them by far more.
+    # scale (qacc_warmstart: `golden_record.WARMSTART_OF_MAX`, as on an AVX-512 CPU it is
+    # 3.9e-5 of it off). A change of the physics or the task moves them by far more.
     golden_record.compare(golden_record.pure(pure, pure_reset, pure_step),
                           "stand_turn_f32_pure.npz", of_max=3e-5)
 

@@ -497,12 +497,6 @@ def _say(text: str) -> None:
         pass
 
 
-def _in_thread(fn: Any) -> Any:
-    """``fn()`` run in a worker thread while the main thread waits in short, interruptible
-    steps, so signal handlers run during a long compile or XLA call."""
-    return in_thread(fn, name="symmrl-train-wait")
-
-
 def compile_estimate(task: str, platform: str) -> int:
     """A rough first-time compile time, s (`COMPILE_SECONDS`)."""
     for key in ((platform, task), (platform, None), (None, None)):
@@ -641,7 +635,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                 # on a GPU the evaluation's rollouts compile meanwhile, each in a thread
                 pre = (Background(evaluator.precompile, state.params, state.obs_stats)
                        if evaluator and precompile_eval(platform) else None)
-                step = compiled[key] = _in_thread(
+                step = compiled[key] = in_thread(
                     lambda: loop.lower(state, np.int32(1)).compile())
                 log.write(f"compiled in {time.monotonic() - t0:.1f} s")
                 if pre is not None:
@@ -661,7 +655,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
             k = updates_this_call(u, cfg, per_update, stop.seconds_left())
             stop.busy = f"the current host call (at most about {CALL_SECONDS:.0f} s)"
             t0 = time.monotonic()
-            state, metrics = _in_thread(lambda: jax_ready(step(state, np.int32(k))))
+            state, metrics = in_thread(lambda: jax_ready(step(state, np.int32(k))))
             per_update = (time.monotonic() - t0) / k
             metrics = {key: np.asarray(v)[..., :k] for key, v in metrics.items()}
             extra, eval_s = None, 0.0
@@ -671,7 +665,7 @@ def run_status(cfg: TrainConfig, resume: str | None = None,
                               "first evaluation compiles it ...")
                 stop.busy = f"the evaluation ({evaluator.describe()})"
                 t0 = time.monotonic()
-                extra = _in_thread(lambda: evaluator(state.params, state.obs_stats))
+                extra = in_thread(lambda: evaluator(state.params, state.obs_stats))
                 eval_s = time.monotonic() - t0
             log.log_updates(u, metrics, extra, extra_seconds=eval_s)
             ok = finite_seeds(state.params, cfg.seeds)
