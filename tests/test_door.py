@@ -18,6 +18,7 @@ from physics_state import assert_steps_read_only_the_integration_state
 
 import symmrl.envs as E
 from symmrl.envs import door_eval as de
+from symmrl.envs import door_obs
 from symmrl.envs import door_scene as ds
 from symmrl.envs.door import EXTRAS_SPEC, FRAME_SPEC, success
 from symmrl.envs.protocol import EpisodeRecords
@@ -362,6 +363,23 @@ def test_upright_metric_flags_the_rear_stand(env, reset, step):
     assert float(step(s, jnp.zeros(12)).metrics["eval/upright"]) == 0.0
     up = step(golden_record._standing(s), jnp.zeros(12))
     assert float(up.metrics["eval/upright"]) == 1.0
+
+
+def test_how_an_episode_ended_names_hand_down(env, reset, step):
+    """The ``end/`` metrics (``episode/terminated_by/...`` in metrics.csv): still sitting at
+    t = 81 with the front feet down ends the episode by ``hand_down`` (and, in the sit
+    pose, the calves' joint limit), late (t > 31); the first step ends nothing."""
+    def ends(st):
+        return {k.removeprefix("end/"): float(v) for k, v in st.metrics.items()
+                if k.startswith("end/")}
+
+    s = reset(jax.random.PRNGKey(5))
+    assert len(ends(s)) == 5 + len(door_obs.TERMINATE_BODIES) + 2
+    assert not any(ends(step(s, jnp.zeros(12))).values())
+    out = step(s.replace(info={**s.info, "t": jnp.asarray(80)}), jnp.zeros(12))
+    assert float(out.terminated) == 1.0
+    assert {k for k, v in ends(out).items() if v} == {
+        "terminated_by/hand_down", "terminated_by/joint_limit", "terminated_late"}
 
 
 # --------------------------------------------------------------------------- slow

@@ -59,8 +59,9 @@ episode's sum of each is its value at the episode's last step."""
 UPRIGHT_KEY = "eval/upright"
 """Per-step flag: risen onto the rear legs (upright cosine > 0.9, as stand_turn's); its
 rollout mean in metrics.csv (``env/eval/upright``) tells when training first rose."""
-_TERM_KEYS = ("term/contact", "term/joint_limit", "term/stand_air", "term/abrupt",
-              "term/hand_down")
+_CAUSES = ("contact", "joint_limit", "stand_air", "abrupt", "hand_down")
+"""The termination causes (`Door._terminations`), in order."""
+_TERM_KEYS = tuple(f"term/{c}" for c in _CAUSES)
 """Per-step flags of each termination cause (several may hold at once)."""
 _N_TASK_U = 1 + 2 + 1 + 4 + 1 + 3
 """Reset uniforms of the task: phase, dx and dy, hinge angle, corner/normal noise, side,
@@ -180,7 +181,8 @@ class Door(lg.LeggedEnv):
             "door_corner": corner, "door_normal": normal, **self.stand.reset_info(data),
             "end": jnp.zeros(3),
         })
-        return self.first_state(data, info, u_noise, (*EVAL_KEYS, UPRIGHT_KEY, *_TERM_KEYS))
+        return self.first_state(data, info, u_noise, (*EVAL_KEYS, UPRIGHT_KEY, *_TERM_KEYS,
+                                                      *self.stand.end_keys(_CAUSES)))
 
     def carry_over(self, old: State, new: State) -> State:
         """Also recomputes the critic extras from the carried robot and door DR (the
@@ -216,6 +218,7 @@ class Door(lg.LeggedEnv):
         metrics.update({name: end[i] - info["end"][i] for i, name in enumerate(EVAL_KEYS)})
         metrics[UPRIGHT_KEY] = (c > 0.9).astype(angle.dtype)
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
+        metrics.update(self.stand.end_metrics(t, terminated, causes, k, reward.dtype))
         nxt = {**nxt, "end": end}
         return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
                                data=self.push(sim.data, u_push, shared["step"]))

@@ -32,7 +32,6 @@ from symmrl.envs.stand_turn_obs import (
     FRAME_SPEC,
     TERMINATE_BODIES,
 )
-from symmrl.metrics import EPISODE_END
 from symmrl.symmetry import negated
 
 __all__ = ["EXTRAS_SPEC", "FRAME_SPEC", "TASK", "StandTurn", "StandTurnConfig",
@@ -57,13 +56,10 @@ TASK_INFO = InfoSpec((
 """The task's info entries; `StandTurn.info_spec` adds the machinery's (`legged_info`)."""
 _EVAL_KEYS = ("eval/heading_error", "eval/pos_power", "eval/speed_xy", "eval/upright",
               "eval/rear_height")
-_TERM_KEYS = ("term/contact", "term/joint_limit", "term/stand_air", "term/abrupt")
+_CAUSES = ("contact", "joint_limit", "stand_air", "abrupt")
+"""The termination causes (`RearStand.terminations`), in order."""
+_TERM_KEYS = tuple(f"term/{c}" for c in _CAUSES)
 """Per-step flags of each termination cause (several may hold at once)."""
-_END_KEYS = tuple(f"{EPISODE_END}{n}" for n in (
-    *(f"terminated_by/{k.removeprefix('term/')}" for k in _TERM_KEYS),
-    *(f"terminated_by/contact_{b}" for b in TERMINATE_BODIES),
-    "terminated_early", "terminated_late"))
-"""How an episode ended, read at its last step (`StandTurn._end_metrics`)."""
 
 
 HEADING_ARROW = 0.5
@@ -153,7 +149,8 @@ class StandTurn(lg.LeggedEnv):
             "ep_track_lin": jnp.zeros(()), "final_track_lin": jnp.zeros(()),
         })
         return self.first_state(data, info, u_noise,
-                                (*_EVAL_KEYS, *_TERM_KEYS, *_END_KEYS, *self.extra_metrics))
+                                (*_EVAL_KEYS, *_TERM_KEYS, *self.stand.end_keys(_CAUSES),
+                                 *self.extra_metrics))
 
     extra_metrics: tuple[str, ...] = ()
     """A subclass's further ``metrics`` keys (zeros at reset, set by its `step`)."""
@@ -220,26 +217,12 @@ class StandTurn(lg.LeggedEnv):
             "eval/rear_height": sim.data.qpos[2] - jnp.mean(hf[2:]),
         })
         metrics.update({f"term/{n}": v.astype(reward.dtype) for n, v in causes.items()})
-        metrics.update(self._end_metrics(t, terminated, causes, k, reward.dtype))
+        metrics.update(self.stand.end_metrics(t, terminated, causes, k, reward.dtype))
 
         ep_lin = jnp.where(t == 1, 0.0, info["ep_track_lin"]) + terms["tracking_lin_vel"]
         nxt = {**nxt, "ep_track_lin": ep_lin, "final_track_lin": ep_lin}
         return self.next_state(state, sim.data, nxt, u_noise, reward, terminated, metrics,
                                data=self.push(sim.data, u_push, shared["step"]))
-
-    def _end_metrics(self, t, terminated, causes, k: lg.Kinematics, dtype) -> dict:
-        """How an episode ended (logged as ``episode/...`` over the episodes that ended):
-        ``terminated_by/<cause>``; ``terminated_by/contact_<body>`` for each body whose
-        force exceeds the 1 N threshold on a contact termination; ``terminated_early``
-        (t ≤ 31: did not rise in time; the checks of the first 30 steps) against
-        ``terminated_late`` (fell after standing up)."""
-        end = {f"terminated_by/{n}": v & terminated for n, v in causes.items()}
-        touched = (k.fnorm[self.stand.term_idx] > rs.TOUCH) & causes["contact"]
-        end.update({f"terminated_by/contact_{b}": touched[i]
-                    for i, b in enumerate(TERMINATE_BODIES)})
-        end["terminated_early"] = terminated & (t <= 31)
-        end["terminated_late"] = terminated & (t > 31)
-        return {f"{EPISODE_END}{n}": v.astype(dtype) for n, v in end.items()}
 
     def _reward_terms(self, prev, nxt, c, err_h, sim: lg.Simulated, k: lg.Kinematics,
                       hf: jax.Array) -> dict[str, jax.Array]:

@@ -32,6 +32,7 @@ from symmrl.envs.base import State
 from symmrl.envs.info_spec import InfoTerm, RowsCols
 from symmrl.envs.legged.geometry import quat_rotate_inv
 from symmrl.envs.robots.base import Robot
+from symmrl.metrics import EPISODE_END
 from symmrl.symmetry import (
     Term,
     axial_vector,
@@ -116,6 +117,7 @@ class RearStand:
         self.robot, self.dt, self._dadr = env.robot, env.dt, env.ids.dadr
         self.num_contacts = len(contact_bodies)
         self.contact_idx = env.tracked_index(contact_bodies)
+        self.terminate_bodies = tuple(terminate_bodies)
         self.term_idx = env.tracked_index(terminate_bodies)
         self.allowed_idx = env.tracked_index(allowed_initial)
         self.rear_calf_idx = env.tracked_index(("RL_calf", "RR_calf"))
@@ -151,6 +153,29 @@ class RearStand:
         abrupt = early & jnp.any(jnp.abs(k.q - sim.q_pre) > 0.3)
         return {"contact": touch & ~allowed, "joint_limit": near_limit & (t > 3),
                 "stand_air": stand_air, "abrupt": abrupt}
+
+    def end_keys(self, causes) -> tuple[str, ...]:
+        """The names of `end_metrics` for the task's termination ``causes`` (its
+        ``terminations`` keys, in order)."""
+        return tuple(f"{EPISODE_END}{n}" for n in (
+            *(f"terminated_by/{c}" for c in causes),
+            *(f"terminated_by/contact_{b}" for b in self.terminate_bodies),
+            "terminated_early", "terminated_late"))
+
+    def end_metrics(self, t, terminated, causes: dict, k, dtype) -> dict[str, jax.Array]:
+        """How an episode ended (PPO logs them as ``episode/...``, over the episodes that
+        ended; `symmrl.metrics.EPISODE_END`): ``terminated_by/<cause>`` for each of the
+        task's termination ``causes``; ``terminated_by/contact_<body>`` for each body whose
+        force exceeds `TOUCH` on a contact termination; ``terminated_early`` (t ≤
+        `ALLOW_STEPS` + 1: did not rise in time, the first steps' checks) against
+        ``terminated_late`` (fell after standing up)."""
+        end = {f"terminated_by/{n}": v & terminated for n, v in causes.items()}
+        touched = (k.fnorm[self.term_idx] > TOUCH) & causes["contact"]
+        end.update({f"terminated_by/contact_{b}": touched[i]
+                    for i, b in enumerate(self.terminate_bodies)})
+        end["terminated_early"] = terminated & (t <= ALLOW_STEPS + 1)
+        end["terminated_late"] = terminated & (t > ALLOW_STEPS + 1)
+        return {f"{EPISODE_END}{n}": v.astype(dtype) for n, v in end.items()}
 
     def reward_terms(self, prev: dict, nxt: dict, sim, k, hf: jax.Array, c: jax.Array,
                      z: jax.Array) -> dict[str, jax.Array]:
