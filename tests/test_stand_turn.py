@@ -588,6 +588,23 @@ def test_a_step_reads_only_the_integration_state_of_the_physics(pure, pure_reset
                                                  acts)
 
 
+def test_curriculum_metrics_read_the_shared_curricula(pure_reset):
+    """PPO logs ``info["shared"]`` as ``curriculum/*`` (`symmrl.metrics`): the reward
+    curriculum's factor and each command range, from the first env; not the step count."""
+    from symmrl.metrics import curriculum_metrics
+
+    s = jax.tree.map(lambda x: jnp.stack([x, x]), pure_reset(jax.random.PRNGKey(1)))
+    s = s.replace(info={**s.info, "shared": {**s.info["shared"],
+                                             "cl": jnp.array([0.6, 0.6])}})
+    got = curriculum_metrics(s)
+    rng = np.asarray(s.info["shared"]["cmd_range"][0])
+    assert set(got) == {"curriculum/cl", *(f"curriculum/cmd_range_{i}" for i in range(4))}
+    assert float(got["curriculum/cl"]) == pytest.approx(0.6)
+    np.testing.assert_array_equal([float(got[f"curriculum/cmd_range_{i}"]) for i in range(4)],
+                                  rng)
+    assert curriculum_metrics(s.replace(info={"t": s.info["t"]})) == {}
+
+
 def test_integration_checkpoint_keeps_the_integration_state_only(pure_reset, tmp_path):
     from symmrl.ppo.checkpoint import INTEGRATION_STATE, Checkpointer, derived_paths
 

@@ -1,5 +1,6 @@
 """The train and eval commands: --help, error messages, smoke runs (probe; stand_turn slow)."""
 
+import csv
 import glob
 import json
 import os
@@ -227,6 +228,9 @@ def test_stand_turn_cli_smoke(tmp_path):
     assert train.main(argv) == 0
     run = tmp_path / "st"
     assert os.path.exists(run / "policy" / "policy.yaml")
+    # the shared curricula are logged: the reward curriculum's factor and command ranges
+    cols = next(csv.reader(open(run / "metrics.csv")))
+    assert {"curriculum/cl", "curriculum/cmd_range_1"} <= set(cols), cols
     assert ev.main(["--run", str(run), "--num-envs", "4", "--episodes", "1",
                     "--settle-s", "0", "--env", "armature=0.005"]) == 0
     res = json.loads((run / "eval.json").read_text())

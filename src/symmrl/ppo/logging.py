@@ -64,10 +64,12 @@ class RunLogger:
         self._t_last = self._clock()
 
     def _open_csv(self, fields: list[str]) -> None:
+        """Appends to ``metrics.csv``; a resumed run's file keeps its columns in their
+        order, and columns this code logs that the file lacks (a run resumed by newer
+        code) are added at its end, empty in the earlier rows (`_widen_csv`)."""
         exists = os.path.exists(self.csv_path) and os.path.getsize(self.csv_path) > 0
         if exists:
-            with open(self.csv_path) as f:
-                self._fields = next(csv.reader(f))
+            self._fields = _widen_csv(self.csv_path, fields)
         else:
             self._fields = fields
         self._csv_file = open(self.csv_path, "a", newline="")
@@ -158,12 +160,8 @@ class RunLogger:
 
 def _truncate_csv(path: str, start_update: int) -> None:
     """Drops rows after ``start_update`` (written before a crash, redone on resume) and
-    a row a kill cut short.
-
-    The kept rows go to a temporary file that then replaces ``metrics.csv`` in one
-    rename, so a kill during the rewrite leaves the old file or the new one, never a
-    truncated one; nothing is rewritten when no row is dropped.
-    """
+    a row a kill cut short (`_rewrite_csv`: atomic; nothing is rewritten when no row is
+    dropped)."""
     if not os.path.exists(path):
         return
     with open(path, newline="") as f:
@@ -172,14 +170,34 @@ def _truncate_csv(path: str, start_update: int) -> None:
         return
     header, body = rows[0], rows[1:]
     keep = [r for r in body if len(r) == len(header) and _update_of(r) <= start_update]
-    if len(keep) == len(body):
-        return
+    if len(keep) < len(body):
+        _rewrite_csv(path, header, keep)
+
+
+def _widen_csv(path: str, fields: list[str]) -> list[str]:
+    """The columns of the existing ``metrics.csv`` at ``path``, with those of ``fields``
+    that it lacks appended (sorted) and the file rewritten with them, empty in its rows
+    (`_rewrite_csv`); unchanged when it has them all."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    new = sorted(set(fields) - set(header))
+    if not new:
+        return header
+    _rewrite_csv(path, header + new, [r + [""] * len(new) for r in body])
+    return header + new
+
+
+def _rewrite_csv(path: str, header: list[str], rows: list[list[str]]) -> None:
+    """Writes ``header`` and ``rows`` to a temporary file that then replaces ``path`` in
+    one rename, so a kill during the rewrite leaves the old file or the new one, never a
+    truncated one."""
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         with open(tmp, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(header)
-            w.writerows(keep)
+            w.writerows(rows)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

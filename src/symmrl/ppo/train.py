@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from symmrl.metrics import EPISODE_END
+from symmrl.metrics import EPISODE_END, curriculum_metrics
 from symmrl.nets import make_actor_critic
 from symmrl.normalize import clip_fractions, init_stats, normalize, update_stats
 from symmrl.ppo.config import PPOConfig, VariantSpec, variant_spec
@@ -279,6 +279,7 @@ class Trainer:
         metrics.update(episode_stats(tr))
         metrics.update({f"env/{k}": v.mean() for k, v in tr.metrics.items()
                         if not k.startswith(EPISODE_END)})
+        metrics.update(curriculum_metrics(env_state))
         metrics.update({
             "rollout/reward": tr.reward.mean(),
             "rollout/positive_reward_frac": jnp.mean(tr.reward > 0),
