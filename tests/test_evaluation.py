@@ -123,6 +123,40 @@ def test_evaluate_protocol_reduces_conditions_and_rsi():
     np.testing.assert_allclose(rsi(0.3, 0.2), 0.4)
 
 
+def test_ends_report_how_the_counted_episodes_ended():
+    """With ``ends``, each condition gets the mean over its counted episodes of the env's
+    ``end/`` metrics (set at an episode's last step), beside the protocol's own; the
+    protocol's numbers do not change and the table shows the nonzero ones apart."""
+    from symmrl.eval import format_table
+
+    ended = np.zeros_like(M)
+    ended[4, 1] = 1  # the last step of env 1's first counted episode (steps 2-4)
+    ended[1, 1] = 1  # its discarded first episode: not counted
+
+    class WithEnds(Scripted):
+        def _at(self, t, obs):
+            s = super()._at(t, obs)
+            return s._replace(metrics={**s.metrics, "end/terminated_by/x": e[t]})
+
+    e = jnp.asarray(ended, jnp.float32)
+    env = WithEnds(M, R, L, TE, TR)
+
+    def reduce(settings, rec, idx, dt):
+        return {"m": float(np.asarray(rec.sums)[..., idx["m"]].mean())}
+
+    proto = EvalProtocol(conditions=lambda settings, run: {"a": {}}, metrics=("m",),
+                         reduce=reduce, mirror_pairs=(), rsi_keys=("m",))
+    run = lambda ends: evaluate_protocol(proto, lambda cond: env, _policy, jnp.zeros(1),
+                                         episodes=2, discard=1, ends=ends)["summary"]["a"]
+    plain, with_ends = run(False), run(True)
+    assert set(plain) == {"m"} and set(with_ends) == {"m", "end/terminated_by/x"}
+    assert with_ends["m"] == plain["m"]
+    assert with_ends["end/terminated_by/x"]["mean"] == 0.25  # 1 of 2 envs x 2 episodes
+    table = format_table({"task": "t", "variant": "v", "seeds": 1,
+                          "summary": {"a": with_ends}})
+    assert table.splitlines()[1:] == ["     a | m 9", "         ended: terminated_by/x 0.25"]
+
+
 def test_stand_turn_reduce_hand_worked():
     # one env, two episodes: 3 steps (heading error 9, 1, 3; settled from step 2: 1, 3)
     # and 2 steps ended by a fall (settled: step 2 only)
@@ -192,7 +226,7 @@ def test_precompiled_evaluation_gives_the_same_numbers():
                           (state.params, state.obs_stats))
     pre.precompile(*shapes)
     assert not pre.first and len(pre._compiled) == 2
-    assert all(isinstance(fn, jax.stages.Compiled) for _, fn in pre._compiled.values())
+    assert all(isinstance(c.fn, jax.stages.Compiled) for c in pre._compiled.values())
     want, got = lazy(state.params, state.obs_stats), pre(state.params, state.obs_stats)
     assert set(got) == set(want) and "eval/b/return" in got
     for k in want:

@@ -14,8 +14,11 @@ finished ``discard + episodes`` episodes, per-episode sums kept on the device. T
 defaults follow the device: on a GPU the paper's protocol, 2000 envs × 10 episodes per
 condition with each env's first episode discarded (as the reference's ``test.py``); on a
 CPU 64 envs × 1 episode, none discarded, with a line that says so. With several seeds
-each is evaluated and mean ± std reported. Results are printed as a table and written to
-``RUN_DIR/eval.json`` (strict JSON: NaN as ``null``, with the reason in ``notes``).
+each is evaluated and mean ± std reported. Each condition also reports how its episodes
+ended: the fraction of them ended by each termination cause, terminating body, early or
+late (the env's ``end/`` metrics; none for a task without them). Results are printed as a
+table and written to ``RUN_DIR/eval.json`` (strict JSON: NaN as ``null``, with the reason
+in ``notes``).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import tyro
 
 from symmrl import cli, compile_cache
 from symmrl.config import merge_overrides
+from symmrl.metrics import EPISODE_END
 
 PAPER = {"num_envs": 2000, "episodes": 10, "discard": 1}
 """The paper's protocol (reference ``test.py``): envs, counted episodes, discarded first."""
@@ -173,14 +177,14 @@ def evaluate(args: EvalCLI, settings: Any = None, log=print) -> dict[str, Any]:
         precompile_protocol(proto, make_env, act, seed_params(policy.tree, seeds, 0),
                             settings=settings, run=overrides, episodes=size["episodes"],
                             discard=size["discard"], step_progress=step_progress,
-                            compiled=compiled)
+                            compiled=compiled, ends=True)
         log(f"  [{time.monotonic() - t0:.0f} s] {len(conditions)} conditions compiled "
             f"side by side")
     res = evaluate_protocol(
         proto, make_env, act, policy.tree, settings=settings, run=overrides, seeds=seeds,
         episodes=size["episodes"], discard=size["discard"], seed=args.seed,
         progress=lambda line: log(f"  [{time.monotonic() - t0:.0f} s] {line}"),
-        step_progress=step_progress, compiled=compiled)
+        step_progress=step_progress, compiled=compiled, ends=True)
     return {"task": task, "variant": policy.meta["variant"], "seeds": seeds,
             "settings": {**dataclasses.asdict(args), **size, **dataclasses.asdict(settings),
                          "settle_s": settle_seconds(settings)},
@@ -208,12 +212,17 @@ def to_json(x: Any) -> Any:
 
 
 def format_table(results: dict[str, Any]) -> str:
-    """A plain-text table: one row per condition (and RSI), one column per metric."""
+    """A plain-text table: one row per condition (and RSI), one column per metric; under a
+    condition, how its episodes ended (its nonzero ``end/`` fractions)."""
     rows = []
+    cell = lambda k, v: f"{k} {v['mean']:.4g}" + (f" ± {v['std']:.2g}" if v["n"] > 1 else "")
     for side, ms in results["summary"].items():
-        cells = [f"{k} {v['mean']:.4g}" + (f" ± {v['std']:.2g}" if v["n"] > 1 else "")
-                 for k, v in ms.items()]
-        rows.append(f"{side:>6} | " + " | ".join(cells))
+        rows.append(f"{side:>6} | " + " | ".join(
+            cell(k, v) for k, v in ms.items() if not k.startswith(EPISODE_END)))
+        ended = [cell(k.removeprefix(EPISODE_END), v) for k, v in ms.items()
+                 if k.startswith(EPISODE_END) and v["mean"]]
+        if ended:
+            rows.append(f"{'':>6}   ended: " + ", ".join(ended))
     head = f"{results['task']} / {results['variant']} ({results['seeds']} seed(s))"
     notes = [f"  {k}: {v}" for k, v in results.get("notes", {}).items()]
     return "\n".join([head, *rows, *notes])

@@ -15,6 +15,11 @@ left and a right turn), the metrics to sum and how to reduce the records to numb
 pairs of conditions that are mirror images get the symmetry index RSI = 2|X_b − X_a| /
 (X_a + X_b) of the listed metrics. `evaluate_protocol` runs all of it; ``python -m
 symmrl.eval`` and the evaluation during training (`TrainEvaluator`) both use it.
+With ``ends=True`` (``python -m symmrl.eval``) each condition also reports how its
+episodes ended: the mean over the counted episodes of each of the env's ``end/`` metrics
+(`symmrl.metrics.EPISODE_END`, e.g. ``end/terminated_by/contact``: the fraction ended by
+a contact), which the env sets at an episode's last step only, so their sums are that
+step's values.
 """
 
 from __future__ import annotations
@@ -22,14 +27,15 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from symmrl._threads import Background
-from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, rsi
+from symmrl.envs.protocol import EpisodeRecords, EvalProtocol, mean_over_episodes, rsi
+from symmrl.metrics import EPISODE_END
 
 __all__ = ["PRECOMPILE_EVAL_ENV", "TrainEvaluator", "collect", "evaluate_protocol",
            "precompile_eval", "precompile_protocol", "seed_params", "settle_seconds"]
@@ -146,7 +152,7 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
                       discard: int = 1, seed: int = 0,
                       progress: Callable[[str], None] | None = None,
                       step_progress: Callable[[str], None] | None = None,
-                      compiled: dict | None = None) -> dict[str, Any]:
+                      compiled: dict | None = None, ends: bool = False) -> dict[str, Any]:
     """Evaluates every condition of ``protocol`` for every seed.
 
     Args:
@@ -162,6 +168,8 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
       step_progress: called with a line every 500 steps from inside each condition's
         rollout (``"left: step 1000 of 11000, every env past 1 of 11 episodes"``).
       compiled: a dict to cache the jitted collectors in (reused across calls).
+      ends: also report, per condition, the mean over its episodes of each of the env's
+        ``end/`` metrics (how they ended; the module docstring).
 
     Returns:
       ``{"per_seed": {row: [metrics per seed]}, "summary": {row: {metric: {mean, std,
@@ -173,16 +181,20 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
     idx = {k: i for i, k in enumerate(protocol.metrics)}
     per: dict[str, list[dict[str, float]]] = {}
     for name, overrides in protocol.conditions(settings, run or {}).items():
-        dt, run_condition = _collector(protocol, make_env, policy, name, overrides, settings,
-                                       episodes, discard, step_progress, compiled)
+        c = _collector(protocol, make_env, policy, name, overrides, settings, episodes,
+                       discard, step_progress, compiled, ends)
         per[name] = []
         for s in range(seeds):
-            rec = jax.device_get(run_condition(seed_params(params, seeds, s),
-                                               jax.random.PRNGKey(seed + s)))
-            out = protocol.reduce(settings, rec, idx, dt)
+            rec = jax.device_get(c.fn(seed_params(params, seeds, s),
+                                      jax.random.PRNGKey(seed + s)))
+            out = protocol.reduce(settings, rec, idx, c.dt)
+            sums = np.asarray(rec.sums, np.float64)
+            out.update({k: mean_over_episodes(rec, sums[..., len(idx) + i])
+                        for i, k in enumerate(c.ends)})
             per[name].append(out)
             if progress is not None:
-                shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items())
+                shown = ", ".join(f"{k} {v:.4g}" for k, v in out.items()
+                                  if not k.startswith(EPISODE_END))
                 progress(f"{name} seed {s}: {shown}")
     for a, b in protocol.mirror_pairs:  # per seed, like the conditions
         if a not in per or b not in per:  # a pair the settings leave out
@@ -199,28 +211,46 @@ def evaluate_protocol(protocol: EvalProtocol, make_env: Callable[[Mapping[str, A
 
 
 def _collector_key(name: str, settings: Any, episodes: int, discard: int,
-                   progress: bool) -> tuple:
+                   progress: bool, ends: bool = False) -> tuple:
     """The key of a condition's collector in a ``compiled`` cache."""
-    return (name, episodes, discard, settle_seconds(settings), progress)
+    return (name, episodes, discard, settle_seconds(settings), progress, ends)
+
+
+class _Collector(NamedTuple):
+    """A condition's jitted (or compiled) `collect`: its env's ``dt`` and the ``end/``
+    metrics it sums after the protocol's (empty without ``ends``)."""
+
+    dt: float
+    fn: Any
+    ends: tuple[str, ...]
+
+
+def end_metric_names(env: Any) -> tuple[str, ...]:
+    """The ``end/`` metrics of a (batched) env, sorted (from the shapes of its reset)."""
+    shapes = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    return tuple(sorted(k for k in shapes.metrics if k.startswith(EPISODE_END)))
 
 
 def _collector(protocol: EvalProtocol, make_env: Callable, policy: Callable, name: str,
                overrides: Mapping[str, Any], settings: Any, episodes: int, discard: int,
-               step_progress: Callable[[str], None] | None, compiled: dict) -> tuple:
-    """``(dt, jitted collect)`` of one condition: its env and collector, built once and
-    kept in ``compiled`` (`precompile_protocol` swaps in the compiled executable)."""
+               step_progress: Callable[[str], None] | None, compiled: dict,
+               ends: bool = False) -> _Collector:
+    """A condition's env and collector, built once and kept in ``compiled``
+    (`precompile_protocol` swaps in the compiled executable)."""
     settle = settle_seconds(settings)
-    ck = _collector_key(name, settings, episodes, discard, step_progress is not None)
+    ck = _collector_key(name, settings, episodes, discard, step_progress is not None, ends)
     if ck not in compiled:
         env = make_env(overrides)
         dt = float(getattr(env.unwrapped, "dt", 1.0))
         steps = int(round(settle / dt)) if dt > 0 else 0
         report = None if step_progress is None else _step_reporter(
             step_progress, name, discard + episodes)
-        compiled[ck] = (dt, jax.jit(lambda p, k, env=env, steps=steps, report=report:
-                                    collect(env, policy, p, k, metrics=protocol.metrics,
-                                            episodes=episodes, discard=discard,
-                                            settle_steps=steps, report=report)))
+        extra = end_metric_names(env) if ends else ()
+        names = (*protocol.metrics, *extra)
+        compiled[ck] = _Collector(dt, jax.jit(
+            lambda p, k, env=env, steps=steps, report=report:
+            collect(env, policy, p, k, metrics=names, episodes=episodes, discard=discard,
+                    settle_steps=steps, report=report)), extra)
     return compiled[ck]
 
 
@@ -228,26 +258,26 @@ def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Call
                         params: Any, *, settings: Any = None,
                         run: Mapping[str, Any] | None = None, episodes: int = 10,
                         discard: int = 1, step_progress: Callable[[str], None] | None = None,
-                        compiled: dict) -> None:
+                        compiled: dict, ends: bool = False) -> None:
     """Compiles every condition's collector ahead of its first `evaluate_protocol` call
     with the same arguments (``step_progress`` included: given or not), into
-    ``compiled``. ``params``: one seed's parameters, or their ``jax.ShapeDtypeStruct`` s
+    ``compiled`` (``ends`` as there). ``params``: one seed's parameters, or their ``jax.ShapeDtypeStruct`` s
     (only shapes and dtypes are used). Each condition compiles in its own thread: XLA
     compiles one program on one core, and the conditions' programs are independent."""
     settings = protocol.settings() if settings is None else settings
     key = jax.ShapeDtypeStruct((2,), jnp.uint32)  # jax.random.PRNGKey's
     jobs = []
     for name, overrides in protocol.conditions(settings, run or {}).items():
-        dt, fn = _collector(protocol, make_env, policy, name, overrides, settings, episodes,
-                            discard, step_progress, compiled)
-        if isinstance(fn, jax.stages.Compiled):
+        c = _collector(protocol, make_env, policy, name, overrides, settings, episodes,
+                       discard, step_progress, compiled, ends)
+        if isinstance(c.fn, jax.stages.Compiled):
             continue
-        jobs.append((name, dt, fn.lower(params, key)))  # tracing holds the GIL: in turn
-    running = [(name, dt, Background(lowered.compile, name=f"symmrl-eval-compile-{name}"))
-               for name, dt, lowered in jobs]
-    for name, dt, job in running:
-        compiled[_collector_key(name, settings, episodes, discard,
-                                step_progress is not None)] = (dt, job.result())
+        jobs.append((name, c, c.fn.lower(params, key)))  # tracing holds the GIL: in turn
+    running = [(name, c, Background(lowered.compile, name=f"symmrl-eval-compile-{name}"))
+               for name, c, lowered in jobs]
+    for name, c, job in running:
+        compiled[_collector_key(name, settings, episodes, discard, step_progress is not None,
+                                ends)] = c._replace(fn=job.result())
 
 
 def _step_reporter(line: Callable[[str], None], name: str, total: int) -> Callable:
