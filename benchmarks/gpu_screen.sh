@@ -22,6 +22,9 @@
 # their episodes on resume, as rsl_rl's checkpoints, which keep only model and optimiser). EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
+# FROM="NAME=docs/runs/DIR ...": a run NAME not yet under RUNS starts from the committed
+# run DIR (its config.yaml, metrics.csv and newest checkpoint_*.tgz, a learner-only
+# checkpoint; docs/runs/README.md) and resumes from there.
 # With device_setup.sh sourced, every packing also brings JAX's compilation cache back as
 # $OUT/jaxcache.tgz when it has new entries (benchmarks/jaxcache.sh says how to carry it).
 set -u
@@ -47,6 +50,15 @@ while IFS= read -r line; do
   [[ -z "${line// }" || "$line" == \#* ]] && continue
   name=$(echo "${line%%|*}" | xargs); flags=${line#*|}
   dir="$runs/$name"
+  for pair in ${FROM:-}; do  # NAME=docs/runs/DIR: start NAME from that committed run
+    src=${pair#*=}
+    if [ "${pair%%=*}" = "$name" ] && [ ! -d "$dir/checkpoints" ]; then
+      ckpt=$(ls "$src"/checkpoint_*.tgz 2>/dev/null | tail -n 1)
+      [ -n "$ckpt" ] || { echo "FROM $pair: no checkpoint_*.tgz in $src"; exit 2; }
+      mkdir -p "$dir" && cp "$src/config.yaml" "$src/metrics.csv" "$dir/" \
+        && tar xzf "$ckpt" -C "$dir" && echo "== $name: from $ckpt"
+    fi
+  done
   if [ -f "$dir/config.yaml" ] && [ -d "$dir/checkpoints" ]; then
     args=(--resume "$dir")
     # resume takes the step budget from the flags (the rest comes from the run's config)
