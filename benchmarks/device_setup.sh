@@ -6,7 +6,8 @@
 # .whl/gpu/ (git-ignored, like .whl/) holds exactly what the machine lacks, so that one
 # carried path brings it: mujoco and mujoco-mjx 3.17.0 (cp312), tyro and its
 # docstring_parser and typeguard, glfw, tensorboardX, trimesh, and brax 0.14.2 with jaxopt
-# and ml_collections (benchmarks/peer_brax.py); ~35 MB. Fill it with `bash
+# and ml_collections (benchmarks/peer_brax.py); ~18 MB (mujoco stripped of MuJoCo Studio and
+# the Filament renderer, benchmarks/strip_wheel.py). Fill it with `bash
 # benchmarks/gpu_wheels.sh` (pip download for cp312, then the 64 MiB check of
 # benchmarks/travel_size.sh) and carry [".whl/gpu"].
 set -u

@@ -5,6 +5,8 @@
 # a call that carries a missing .whl/gpu starts a machine without mujoco.
 #   bash benchmarks/gpu_wheels.sh          # downloads what is missing; exit 1 if any fails
 #   bash benchmarks/gpu_wheels.sh --check  # only checks; exit 1 if a wheel is missing
+# The mujoco wheel is stripped of what training never imports (benchmarks/strip_wheel.py),
+# also when it was downloaded earlier.
 set -u
 cd "$(git rev-parse --show-toplevel)"
 # the machine has jax, flax, optax, orbax, numpy, pyyaml, tqdm; these it lacks
@@ -36,6 +38,9 @@ else
       { echo "error: cannot download $w"; exit 1; }
   done
   for w in "${WHEELS[@]}"; do have "$w" || { echo "error: $w is still missing"; exit 1; }; done
+  # mujoco without MuJoCo Studio and the Filament renderer, which training never imports:
+  # 26.6 -> ~9 MB, room for the tree (benchmarks/strip_wheel.py)
+  python3 benchmarks/strip_wheel.py "$dir"/mujoco-*.whl || exit 1
   echo "$dir holds all ${#WHEELS[@]} wheels"
 fi
 bash benchmarks/travel_size.sh "$dir"
