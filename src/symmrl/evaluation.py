@@ -225,7 +225,7 @@ class _Collector(NamedTuple):
     ends: tuple[str, ...]
 
 
-def end_metric_names(env: Any) -> tuple[str, ...]:
+def _end_metric_names(env: Any) -> tuple[str, ...]:
     """The ``end/`` metrics of a (batched) env, sorted (from the shapes of its reset)."""
     shapes = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
     return tuple(sorted(k for k in shapes.metrics if k.startswith(EPISODE_END)))
@@ -245,7 +245,7 @@ def _collector(protocol: EvalProtocol, make_env: Callable, policy: Callable, nam
         steps = int(round(settle / dt)) if dt > 0 else 0
         report = None if step_progress is None else _step_reporter(
             step_progress, name, discard + episodes)
-        extra = end_metric_names(env) if ends else ()
+        extra = _end_metric_names(env) if ends else ()
         names = (*protocol.metrics, *extra)
         compiled[ck] = _Collector(dt, jax.jit(
             lambda p, k, env=env, steps=steps, report=report:
@@ -260,9 +260,9 @@ def precompile_protocol(protocol: EvalProtocol, make_env: Callable, policy: Call
                         discard: int = 1, step_progress: Callable[[str], None] | None = None,
                         compiled: dict, ends: bool = False) -> None:
     """Compiles every condition's collector ahead of its first `evaluate_protocol` call
-    with the same arguments (``step_progress`` included: given or not), into
-    ``compiled`` (``ends`` as there). ``params``: one seed's parameters, or their ``jax.ShapeDtypeStruct`` s
-    (only shapes and dtypes are used). Each condition compiles in its own thread: XLA
+    with the same arguments (``step_progress`` and ``ends`` included), into ``compiled``.
+    ``params``: one seed's parameters, or their ``jax.ShapeDtypeStruct`` s (only shapes
+    and dtypes are used). Each condition compiles in its own thread: XLA
     compiles one program on one core, and the conditions' programs are independent."""
     settings = protocol.settings() if settings is None else settings
     key = jax.ShapeDtypeStruct((2,), jnp.uint32)  # jax.random.PRNGKey's
