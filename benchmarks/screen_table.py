@@ -1,5 +1,7 @@
 """Prints one line per run directory under RUNS: the last logged row of its metrics.csv,
-plus when the robot first rose (env/eval/upright > 0.02) and the best upright fraction.
+plus when the robot first rose (env/eval/upright > 0.02), the best upright fraction and
+the commonest way its episodes ended in that row (the largest
+``episode/terminated_by/<cause>``, e.g. "contact 0.56"; "-" for a task without them).
 The columns are training metrics and, for the tasks of the runs, the evaluation's
 headline (`EvalProtocol.headline`, e.g. stand_turn's heading errors, door's success
 rates), each its latest logged value.
@@ -18,8 +20,9 @@ import glob
 import math
 import os
 
-TRAINING = ("episode/length", "episode/return", "env/eval/upright", "policy/std",
-            "loss/approx_kl", "opt/learning_rate", "obs/clip_fraction_max", "sps")
+TRAINING = ("episode/length", "episode/return", "env/eval/upright", "curriculum/cl",
+            "policy/std", "loss/approx_kl", "opt/learning_rate", "obs/clip_fraction_max",
+            "sps")
 """The training columns; the evaluation's come from each run's task (`headline`)."""
 
 
@@ -45,6 +48,19 @@ def _f(x: str) -> float:
         return math.nan
 
 
+def ended_by(row: dict) -> str:
+    """The largest ``episode/terminated_by/<cause>`` of a row (causes, not bodies), as
+    "cause fraction"; "-" where there is none."""
+    prefix = "episode/terminated_by/"
+    causes = {k[len(prefix):]: _f(v) for k, v in row.items()
+              if k.startswith(prefix) and not k.startswith(prefix + "contact_")
+              and not math.isnan(_f(v))}
+    if not causes:
+        return "-"
+    top = max(causes, key=causes.get)
+    return f"{top} {causes[top]:.2f}"
+
+
 def summary(run: str, metrics) -> list[str]:
     path = os.path.join(run, "metrics.csv")
     rows = []
@@ -58,7 +74,8 @@ def summary(run: str, metrics) -> list[str]:
     rose = next((_f(r["env_steps"]) for r in rows
                  if _f(r.get("env/eval/upright")) > 0.02), math.nan)
     best = max((_f(r.get("env/eval/upright")) for r in rows), default=math.nan)
-    out = [name, f"{_f(last['env_steps']) / 1e6:.1f}M", f"{rose / 1e6:.1f}M", f"{best:.3f}"]
+    out = [name, f"{_f(last['env_steps']) / 1e6:.1f}M", f"{rose / 1e6:.1f}M", f"{best:.3f}",
+           ended_by(last)]
     # a metric logged only on some rows (the evaluation): its latest logged value
     latest = lambda m: next((_f(r.get(m)) for r in reversed(rows)
                              if not math.isnan(_f(r.get(m)))), math.nan)
@@ -78,7 +95,7 @@ def main() -> None:
         metrics = list(TRAINING)
         for r in runs:
             metrics += [m for m in headline(r) if m not in metrics]
-    head = ["run", "steps", "rose at", "best upright", *metrics]
+    head = ["run", "steps", "rose at", "best upright", "ended by", *metrics]
     lines = [summary(r, metrics) for r in runs]
     print("| " + " | ".join(head) + " |")
     for ln in lines:
