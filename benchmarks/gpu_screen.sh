@@ -17,9 +17,11 @@
 # with the default
 # `--checkpoint-physics integration` one 8192-env stand_turn checkpoint is ~20 MB before
 # compression (door: 48 MB), so keep `--keep-checkpoints 1` and check `ls -l $OUT`. To
-# carry a checkpoint back in, next to .whl/gpu (36 MB) and the tree (20 MB) within a call's
-# 64 MiB, use `--checkpoint-physics none` (door: 3.6 MB eqic, 5.9 MB ppo; the envs restart
-# their episodes on resume, as rsl_rl's checkpoints, which keep only model and optimiser). EVAL=1: after the runs end, `symmrl.eval` (the paper's protocol on a
+# carry a checkpoint back in, next to .whl/gpu (18 MB, mujoco stripped) and the tree
+# (24 MB) within a call's 64 MiB, use `--checkpoint-physics none` (door: 3.6 MB eqic,
+# 5.9 MB ppo; stand_turn 4.3 and 7.2 MB; the envs restart their episodes on resume, as
+# rsl_rl's checkpoints, which keep only model and optimiser). EVAL=1: after the runs end,
+# `symmrl.eval` (the paper's protocol on a
 # GPU) for every run whose train exited 0 and has no eval.json yet. Each run's exit status
 # is written to RUNS/NAME/exit_code.
 # FROM="NAME=docs/runs/DIR ...": a run NAME not yet under RUNS starts from the committed
