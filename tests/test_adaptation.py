@@ -131,7 +131,7 @@ def test_settings_and_errors(pure):
 @pytest.mark.slow  # ~5 min on 2 cores: the train compile and two eval conditions
 def test_dribble_train_and_eval_with_the_module(tmp_path):
     """eqic on dribble with the preset's module (small widths): the saved policy rebuilds
-    the module (policy.yaml names it), eval runs the protocol, export refuses clearly."""
+    the module (policy.yaml names it), eval runs the protocol, export writes it out."""
     import json
 
     import yaml
@@ -152,5 +152,10 @@ def test_dribble_train_and_eval_with_the_module(tmp_path):
     res = json.loads((run / "eval.json").read_text())
     assert {"left", "right", "rsi", "all"} <= set(res["summary"])
     assert res["summary"]["left"]["episodes"]["mean"] == 2
-    with pytest.raises(ValueError, match="adaptation module"):
-        export.exported_policy(meta, None)
+    # and it exports, the adaptation module included (tests/test_export.py checks the
+    # exported numbers)
+    from symmrl.ppo import policy_io
+
+    saved = policy_io.load(str(run))
+    exported = export.exported_policy(saved.meta, saved.tree)
+    assert len(exported.adapt_kernels) == 2 and exported.adapt_kernels[0].shape[1] == 8

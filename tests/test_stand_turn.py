@@ -230,9 +230,11 @@ def test_support_contacts_mirrored_rollouts(support):
 
 @pytest.mark.slow  # opt-in profile, ~30 s on 2 cores
 def test_fast_physics_mirrored_rollouts():
-    """physics='fast' (CG, 1 iteration, armature, support contacts) is as symmetric."""
+    """physics='fast' (CG, 1 iteration, armature, support contacts) is as symmetric: to
+    1e-5 on AVX2 CPUs; on an AVX-512 one (session 20) the float32 rounding of the mirrored
+    step differs by up to 2.4e-5 after 5 steps (the same at 3bdd5dd), so the bound is 5e-5."""
     env = E.make("stand_turn", randomize=False, physics="fast")
-    _check_mirror(*_mirror_errors(env, jax.jit(env.step), jax.random.PRNGKey(7), 3, 5), tol=1e-5)
+    _check_mirror(*_mirror_errors(env, jax.jit(env.step), jax.random.PRNGKey(7), 3, 5), tol=5e-5)
 
 
 @pytest.mark.slow  # ~30 s on 2 cores; the opt-in support contacts (not the default)
