@@ -375,7 +375,9 @@ def test_how_an_episode_ended_names_hand_down(env, reset, step):
 
     s = reset(jax.random.PRNGKey(5))
     assert len(ends(s)) == 5 + len(door_obs.TERMINATE_BODIES) + 2
-    assert not any(ends(step(s, jnp.zeros(12))).values())
+    first = step(s, jnp.zeros(12))
+    assert set(first.metrics) == set(s.metrics)  # the auto-reset swaps one for the other
+    assert not any(ends(first).values())
     out = step(s.replace(info={**s.info, "t": jnp.asarray(80)}), jnp.zeros(12))
     assert float(out.terminated) == 1.0
     assert {k for k, v in ends(out).items() if v} == {
