@@ -40,7 +40,8 @@ else
   for w in "${WHEELS[@]}"; do have "$w" || { echo "error: $w is still missing"; exit 1; }; done
   # mujoco without MuJoCo Studio and the Filament renderer, which training never imports:
   # 26.6 -> ~9 MB, room for the tree (benchmarks/strip_wheel.py)
-  python3 benchmarks/strip_wheel.py "$dir"/mujoco-*.whl || exit 1
+  # (STRIP=0 keeps the full wheel: rm .whl/gpu/mujoco-* first to download it again)
+  [ "${STRIP:-1}" = 0 ] || python3 benchmarks/strip_wheel.py "$dir"/mujoco-*.whl || exit 1
   echo "$dir holds all ${#WHEELS[@]} wheels"
 fi
 bash benchmarks/travel_size.sh "$dir"
