@@ -378,7 +378,7 @@ def test_how_an_episode_ended_names_hand_down(env, reset, step):
     first = step(s, jnp.zeros(12))
     assert set(first.metrics) == set(s.metrics)  # the auto-reset swaps one for the other
     assert not any(ends(first).values())
-    out = step(s.replace(info={**s.info, "t": jnp.asarray(80)}), jnp.zeros(12))
+    out = step(s.replace(info={**s.info, "t": jnp.full_like(s.info["t"], 80)}), jnp.zeros(12))
     assert float(out.terminated) == 1.0
     assert {k for k, v in ends(out).items() if v} == {
         "terminated_by/hand_down", "terminated_by/joint_limit", "terminated_late"}
