@@ -9,8 +9,9 @@ renderer ``mujoco/_render_filament*.so`` (1.9 MB, loaded only by ``mujoco.mjrf``
 wheel becomes 9.0 MB. ``import mujoco``, MJX, the classic ``mujoco.Renderer`` and
 ``mujoco.viewer`` import none of them: the same stripping of the cp311 wheel, installed
 with ``pip install --no-deps --target`` as benchmarks/device_setup.sh does, passed
-tests/test_view.py, test_golden.py and test_door.py here (31 tests, session 20). The dropped files leave the wheel's ``RECORD`` too, so the wheel stays self-consistent;
-a wheel with nothing to drop is left as it is. Prints what it dropped.
+tests/test_view.py, test_golden.py and test_door.py here (31 tests, session 20). The
+dropped files leave the wheel's ``RECORD`` too, so the wheel stays self-consistent; a
+wheel with nothing to drop is left as it is. Prints what it dropped.
 """
 
 from __future__ import annotations

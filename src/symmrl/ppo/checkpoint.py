@@ -172,7 +172,7 @@ class Checkpointer:
         legacy = bool(saved) and all(k.isdigit() for k in saved)
         packed_target = _pack_legacy(target) if legacy else _pack(target)
         meta = {} if legacy else self._custom_metadata(int(step))
-        physics = "full" if legacy else meta.get("physics", "full")
+        physics = meta.get("physics", "full")  # a legacy checkpoint holds the full state
         if physics == "integration":
             # the derived fields stay the target's (`mjx.step` redoes them)
             packed_target = _integration_only(packed_target, target)
