@@ -1,0 +1,60 @@
+task: stand_turn
+variant: ppo
+total_steps: 300000000
+seed: 13
+seeds: 1
+devices: 0
+distributed: false
+updates_per_call: 10
+checkpoint_every: 100
+keep_checkpoints: 1
+checkpoint_physics: none
+time_limit: 380.0
+out: /tmp/runs_st
+name: ppo
+progress: false
+compile_cache: ~/.cache/symmrl/jax
+wandb_project: ''
+eval_every: 100
+eval_envs: 512
+eval_episodes: 1
+ppo:
+  num_envs: 8192
+  num_steps: 24
+  num_epochs: 5
+  num_minibatches: 4
+  permutation: update
+  learning_rate: 0.0001
+  lr_schedule: fixed
+  desired_kl: 0.005
+  clip_eps: 0.2
+  dual_clip: 3.0
+  aug_weight_max: 1.0
+  aug_mode: minibatch
+  aug_weight_norm: false
+  mirror_loss_coef: 0.1
+  gamma: 0.99
+  gae_lambda: 0.95
+  value_coef: 1.0
+  clip_value_loss: true
+  entropy_coef: 0.01
+  max_grad_global_norm: 1.0
+  adam_eps: 1.0e-08
+  actor_hidden:
+  - 512
+  - 256
+  - 128
+  critic_hidden:
+  - 512
+  - 256
+  - 128
+  adaptation_hidden: []
+  activation: elu
+  init_std: 0.5
+  std_param: log
+  weight_init: lecun
+  actor_out_scale: 1.0
+  normalize_obs: true
+  obs_clip: 10.0
+  random_episode_start: true
+env: {}
